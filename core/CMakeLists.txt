@@ -1,0 +1,26 @@
+# cep::core — the pure Contact Event Pipeline: types, recordings, features,
+# detectors, changepoints, normalisation, SVM, reaction policy, model artifact.
+# No gRPC, SQLite, logging, threads or clocks here.
+add_library(cep_core STATIC
+  src/frame.cpp
+  src/recording.cpp
+  src/recording_csv.cpp
+  src/feature_extractor.cpp
+  src/contact_event.cpp
+  src/threshold_detector.cpp
+  src/distance_detector.cpp
+  src/changepoints.cpp
+  src/normalizer.cpp
+  src/svm_model.cpp
+  src/fast_svm_predictor.cpp
+  src/reaction_policy.cpp
+  src/sha256.cpp
+  src/model_artifact.cpp
+  src/contact_event_pipeline.cpp
+)
+add_library(cep::core ALIAS cep_core)
+target_include_directories(cep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+find_package(nlohmann_json 3 REQUIRED)
+target_link_libraries(cep_core
+  PRIVATE Eigen3::Eigen LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+set_target_properties(cep_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -1,0 +1,36 @@
+#pragma once
+/// @file
+/// A recording: metadata, channel set, frames and optional ground truth (SPEC §3).
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cep/core/contact_class.hpp"
+#include "cep/core/frame.hpp"
+
+namespace cep {
+
+/// One recorded run. Ground-truth vectors are either empty (column absent) or frames.size() long.
+struct Recording {
+  /// `# key: value` lines in file order (robot, task, kind, sample_rate_hz, contacts, reference, seed, ...).
+  std::vector<std::pair<std::string, std::string>> metadata;
+  ChannelSet channels;                               ///< which signals the frames carry
+  std::vector<Frame> frames;                         ///< one per sample, strictly increasing t
+  std::vector<std::optional<ContactClass>> labels;   ///< `label` column; nullopt = unlabelled (ignored in scoring)
+  std::vector<int> events;                           ///< `event` column: contact event id, 0 = none
+  std::vector<double> contact_force;                 ///< `contact_force` column: true contact force magnitude [N]
+
+  /// Value of metadata `key`, or nullopt.
+  std::optional<std::string> meta(std::string_view key) const;
+  /// Sets (or replaces) metadata `key`.
+  void setMeta(const std::string& key, const std::string& value);
+  /// Nominal sample rate [Hz]: metadata `sample_rate_hz` if present, else 1 / median time step.
+  /// Throws InvalidArgument for fewer than 2 frames without metadata, or a non-positive rate.
+  double sampleRateHz() const;
+
+  bool operator==(const Recording&) const = default;
+};
+
+}  // namespace cep

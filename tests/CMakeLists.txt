@@ -1,0 +1,40 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Unit tests of cep::core, one file per source file.
+add_executable(cep_core_tests
+  support/alloc_counter.cpp
+  support/test_data.cpp
+  core/frame_test.cpp
+  core/recording_csv_test.cpp
+  core/feature_extractor_test.cpp
+  core/contact_event_test.cpp
+  core/threshold_detector_test.cpp
+  core/distance_detector_test.cpp
+  core/changepoints_test.cpp
+  core/normalizer_test.cpp
+  core/svm_model_test.cpp
+  core/fast_svm_predictor_test.cpp
+  core/reaction_policy_test.cpp
+  core/sha256_test.cpp
+  core/model_artifact_test.cpp
+  core/contact_event_pipeline_test.cpp
+)
+target_include_directories(cep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_core_tests PRIVATE cep::core GTest::gtest GTest::gtest_main LibSvm::svm cep::build_flags)
+target_compile_definitions(cep_core_tests PRIVATE
+  CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CEP_REFERENCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/reference")
+gtest_discover_tests(cep_core_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# End-to-end tests of the offline CLI: run build/bin/cep on real files.
+add_executable(cep_cli_tests
+  client/cli_test.cpp
+)
+target_include_directories(cep_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_cli_tests PRIVATE cep::core GTest::gtest GTest::gtest_main cep::build_flags)
+target_compile_definitions(cep_cli_tests PRIVATE
+  CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_cli_tests cep)
+gtest_discover_tests(cep_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)

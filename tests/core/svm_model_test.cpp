@@ -1,0 +1,1 @@
+// TODO(issue 2): tests written in this session
