@@ -16,6 +16,8 @@ add_library(cep_core STATIC
   src/reaction_policy.cpp
   src/sha256.cpp
   src/model_artifact.cpp
+  src/training_set.cpp
+  src/evaluation.cpp
   src/contact_event_pipeline.cpp
 )
 add_library(cep::core ALIAS cep_core)

@@ -18,6 +18,8 @@ add_executable(cep_core_tests
   core/reaction_policy_test.cpp
   core/sha256_test.cpp
   core/model_artifact_test.cpp
+  core/training_set_test.cpp
+  core/evaluation_test.cpp
   core/contact_event_pipeline_test.cpp
 )
 target_include_directories(cep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

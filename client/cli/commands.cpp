@@ -1,1 +1,249 @@
-// TODO(issue 2)
+#include "commands.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <sstream>
+
+#include "cep/core/changepoints.hpp"
+#include "cep/core/distance_detector.hpp"
+#include "cep/core/error.hpp"
+#include "cep/core/feature_extractor.hpp"
+#include "cep/core/model_artifact.hpp"
+#include "cep/core/recording_csv.hpp"
+#include "cep/core/threshold_detector.hpp"
+#include "csv_out.hpp"
+
+namespace cep::cli {
+namespace {
+
+std::ofstream openOut(const std::filesystem::path& path) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw Error("cannot write " + path.string());
+  return out;
+}
+
+std::string trim(std::string_view s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string_view::npos) return {};
+  const auto e = s.find_last_not_of(" \t\r");
+  return std::string(s.substr(b, e - b + 1));
+}
+
+/// One numeric column, optional header line.
+std::vector<double> readSeries(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot open series " + path.string());
+  std::vector<double> d;
+  std::string line;
+  std::size_t line_no = 0;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string cell = trim(line);
+    if (cell.empty()) {
+      if (in.peek() == std::char_traits<char>::eof()) break;
+      throw RecordingError(path.string(), line_no, "empty line in series");
+    }
+    if (cell.find(',') != std::string::npos) {
+      throw RecordingError(path.string(), line_no, "expected one column, found several");
+    }
+    double v = 0.0;
+    auto [ptr, ec] = std::from_chars(cell.data(), cell.data() + cell.size(), v);
+    if (ec != std::errc() || ptr != cell.data() + cell.size()) {
+      if (line_no == 1 && d.empty()) continue;  // header
+      throw RecordingError(path.string(), line_no, "'" + cell + "' is not a number");
+    }
+    if (!std::isfinite(v)) throw RecordingError(path.string(), line_no, "value is NaN or infinite");
+    d.push_back(v);
+  }
+  if (d.empty()) throw RecordingError(path.string(), 0, "the series has no values");
+  return d;
+}
+
+void writeEvents(std::ostream& out, const Recording& r, const std::vector<ContactEvent>& events) {
+  out << "event,begin,end,t_begin,t_end,duration_s\n";
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    const auto& e = events[i];
+    const double tb = r.frames[e.begin].t;
+    const double te = r.frames[e.end - 1].t;
+    out << i + 1 << ',' << e.begin << ',' << e.end << ',' << tb << ',' << te << ',' << (te - tb) << '\n';
+  }
+}
+
+}  // namespace
+
+int runFeatures(const FeaturesOptions& o, std::ostream& log) {
+  const Recording rec = readRecordingCsv(o.recording);
+  FeatureConfig cfg;
+  cfg.window = o.window;
+  cfg.lag = o.lag;
+  cfg.omega_max_hz = o.omega_max_hz;
+  cfg.sample_rate_hz = rec.sampleRateHz();
+  cfg.validate();
+  if (rec.frames.size() < cfg.window) {
+    throw InvalidArgument("recording " + o.recording.string() + " has " + std::to_string(rec.frames.size()) +
+                          " samples, fewer than one window of " + std::to_string(cfg.window));
+  }
+  FeatureExtractor fx(cfg, rec.channels);
+  std::ofstream out = openOut(o.out);
+  std::string line = "t";
+  for (const auto& n : fx.names()) line += "," + n;
+  out << line << '\n';
+  std::size_t rows = 0;
+  for (const Frame& f : rec.frames) {
+    if (!fx.push(f)) continue;
+    line.clear();
+    appendNumber(line, f.t);
+    for (double v : fx.features()) {
+      line += ',';
+      appendNumber(line, v);
+    }
+    out << line << '\n';
+    ++rows;
+  }
+  if (!out) throw Error("write failed for " + o.out.string());
+  log << "cep features: " << rows << " rows x " << fx.featureCount() << " features -> " << o.out.string() << '\n';
+  return 0;
+}
+
+int runChangepoints(const ChangepointsOptions& o, std::ostream& out, std::ostream& log) {
+  const std::vector<double> d = readSeries(o.series);
+  ChangepointOptions opt;
+  opt.min_length = o.min_length;
+  const ChangepointResult r = findChangepoints(d, o.count, opt);
+  for (std::size_t cp : r.changepoints) out << cp << '\n';
+  log << "cep changepoints: " << r.changepoints.size() << " changepoints in " << d.size() << " samples, cost "
+      << std::setprecision(12) << r.cost << (r.exact ? " (exact optimum)" : " (best found, not certified exact)")
+      << '\n';
+  return 0;
+}
+
+int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
+  const Recording rec = readRecordingCsv(o.recording);
+  std::optional<ModelArtifact> artifact;
+  if (o.model) artifact = loadArtifact(*o.model);
+  std::vector<Recording> free_air;
+  for (const auto& p : o.free_air) free_air.push_back(readRecordingCsv(p));
+  std::optional<Recording> reference;
+  if (o.reference) reference = readRecordingCsv(*o.reference);
+
+  std::string method = o.method;
+  if (method == "auto") {
+    if (artifact) {
+      method = artifact->dbm && reference ? "dbm" : (artifact->tbm ? "tbm" : "dbm");
+    } else {
+      method = reference ? "dbm" : "tbm";
+    }
+  }
+
+  std::vector<ContactEvent> events;
+  std::vector<bool> flags;
+  std::vector<double> distance;
+  if (method == "tbm") {
+    std::optional<ThresholdDetector> tbm;
+    if (artifact && artifact->tbm) {
+      tbm = artifact->tbm;
+    } else if (!free_air.empty()) {
+      tbm = ThresholdDetector::fit(free_air, o.k);
+    } else {
+      throw InvalidArgument("detect --method tbm needs --model with a threshold detector or --free-air recordings");
+    }
+    flags = tbm->flags(rec);
+    events = eventsFromFlags(flags, o.merge_gap);
+    log << "cep detect: TBM, k = " << tbm->k() << ", " << events.size() << " event(s)\n";
+  } else {
+    if (!reference) throw InvalidArgument("detect --method dbm needs --reference (the task's free-air run)");
+    std::optional<DistanceDetector> dbm;
+    if (artifact && artifact->dbm) {
+      dbm = artifact->dbm;
+    } else {
+      std::vector<Recording> scale_runs = free_air;
+      if (scale_runs.empty()) scale_runs.push_back(*reference);
+      const ChannelSet channels = rec.channels;
+      dbm.emplace(channels, DistanceDetector::fitScales(scale_runs, channels), 0.0);
+    }
+    distance = dbm->distances(rec, *reference);
+    if (o.contacts) {
+      // Offline labelling (thesis §2.2.2): K = 2 * contacts changepoints enclose the events.
+      const ChangepointResult cps = findChangepoints(distance, 2 * *o.contacts);
+      events = DistanceDetector::eventsFromChangepoints(cps.changepoints);
+      const std::vector<std::vector<double>> ds{distance};
+      const std::vector<std::vector<std::size_t>> cs{cps.changepoints};
+      const double threshold = cps.changepoints.empty() ? 0.0 : DistanceDetector::thresholdFromChangepoints(ds, cs);
+      flags.assign(rec.frames.size(), false);
+      for (const auto& e : events) {
+        for (std::size_t i = e.begin; i < e.end; ++i) flags[i] = true;
+      }
+      log << "cep detect: DBM offline labelling, " << cps.changepoints.size() << " changepoints"
+          << (cps.exact ? " (exact)" : "") << ", online threshold from them " << threshold << '\n';
+    } else {
+      if (!(dbm->threshold() > 0.0)) {
+        throw InvalidArgument("detect --method dbm without a model needs --contacts (offline labelling)");
+      }
+      flags.resize(distance.size());
+      for (std::size_t i = 0; i < distance.size(); ++i) flags[i] = distance[i] > dbm->threshold();
+      events = eventsFromFlags(flags, o.merge_gap);
+      log << "cep detect: DBM, threshold " << dbm->threshold() << ", " << events.size() << " event(s)\n";
+    }
+  }
+  writeEvents(out, rec, events);
+  if (o.flags_out) {
+    std::ofstream f = openOut(*o.flags_out);
+    std::string line = distance.empty() ? "t,flag\n" : "t,flag,distance\n";
+    f << line;
+    for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+      line.clear();
+      appendNumber(line, rec.frames[i].t);
+      line += flags[i] ? ",1" : ",0";
+      if (!distance.empty()) {
+        line += ',';
+        appendNumber(line, distance[i]);
+      }
+      f << line << '\n';
+    }
+  }
+  return 0;
+}
+
+int runInspect(const std::filesystem::path& model, std::ostream& out) {
+  std::ifstream in(model, std::ios::binary);
+  if (!in) throw Error("cannot open model artifact " + model.string());
+  std::ostringstream buf;
+  buf << in.rdbuf();
+  const std::string bytes = buf.str();
+  const ModelArtifact a = parseArtifact(bytes, model.string());
+  out << "model artifact   " << model.string() << '\n';
+  out << "format           " << ModelArtifact::kFormatVersion << ", " << bytes.size() << " bytes, sha256 "
+      << artifactChecksum(bytes) << '\n';
+  out << "method           " << toString(a.method) << '\n';
+  out << "features         " << a.feature_names.size() << " (N = " << a.features.window << ", kappa = "
+      << a.features.lag << ", omega_max = " << a.features.omega_max_hz << " Hz, rate = " << a.features.sample_rate_hz
+      << " Hz)\n";
+  std::string cols;
+  for (const auto& c : a.channels.columnNames()) cols += (cols.empty() ? "" : ",") + c;
+  out << "channels         " << cols << '\n';
+  if (a.tbm) {
+    out << "TBM detector     k = " << a.tbm->k() << ", " << a.tbm->channels().sensorCount() << " channels\n";
+    for (std::size_t c = 0; c < kSensorChannelCount; ++c) {
+      if (!a.tbm->channels().hasSensor(c)) continue;
+      out << "  " << std::left << std::setw(5) << kSensorChannelNames[c] << " mu = " << std::setw(12)
+          << a.tbm->mean()[c] << " sigma = " << a.tbm->stddev()[c] << '\n';
+    }
+  }
+  if (a.dbm) out << "DBM detector     threshold = " << a.dbm->threshold() << '\n';
+  out << "merge gap        " << a.merge_gap << " samples\n";
+  out << "SVM              RBF C-SVC, gamma = " << a.svm.gamma << ", " << a.svm.support_vectors.rows()
+      << " support vectors, classes:";
+  for (std::size_t i = 0; i < a.svm.label.size(); ++i) {
+    const auto c = contactClassFromId(a.svm.label[i]);
+    out << ' ' << (c ? toString(*c) : "?") << " (" << a.svm.n_sv[i] << " SV)";
+  }
+  out << '\n';
+  for (const auto& [k, v] : a.info) out << "info             " << k << " = " << v << '\n';
+  return 0;
+}
+
+}  // namespace cep::cli

@@ -1,1 +1,123 @@
-// TODO(issue 2): implemented in this session
+#include "cep/core/contact_event_pipeline.hpp"
+
+#include <cmath>
+#include <string>
+
+#include "cep/core/error.hpp"
+
+namespace cep {
+
+ContactTypeClassifier::ContactTypeClassifier(const Normalizer& normalizer, const SvmModelData& svm)
+    : normalizer_(normalizer), svm_(svm) {
+  if (svm_.featureCount() != normalizer_.size()) {
+    throw ModelError("classifier: SVM expects " + std::to_string(svm_.featureCount()) + " features, normaliser has " +
+                     std::to_string(normalizer_.size()));
+  }
+}
+
+ContactTypeClassifier::Workspace ContactTypeClassifier::makeWorkspace() const {
+  Workspace ws{std::vector<double>(normalizer_.size(), 0.0),
+               std::vector<double>(static_cast<std::size_t>(svm_.classCount()), 0.0), svm_.makeWorkspace()};
+  return ws;
+}
+
+ContactClass ContactTypeClassifier::classify(std::span<const double> features, Workspace& ws,
+                                             std::array<double, kContactClassCount>& probability) const {
+  if (features.size() != normalizer_.size()) {
+    throw InvalidArgument("classifier: got " + std::to_string(features.size()) + " features, the model needs " +
+                          std::to_string(normalizer_.size()));
+  }
+  std::copy(features.begin(), features.end(), ws.scaled.begin());
+  normalizer_.apply(std::span<double>(ws.scaled));
+  const int label = svm_.predictProbability(ws.scaled, ws.svm, ws.probability);
+  probability.fill(0.0);
+  const auto& labels = svm_.labels();
+  for (std::size_t i = 0; i < labels.size(); ++i) {
+    probability[static_cast<std::size_t>(labels[i])] = ws.probability[i];
+  }
+  // Labels were checked to be class ids when the artifact was validated.
+  return static_cast<ContactClass>(label);
+}
+
+PipelineModel::PipelineModel(ModelArtifact artifact)
+    : artifact_((artifact.validate(), std::move(artifact))), classifier_(artifact_.normalizer, artifact_.svm) {}
+
+ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> model,
+                                           const ReactionPolicyConfig& policy,
+                                           std::shared_ptr<const Recording> reference)
+    : model_(model ? std::move(model) : throw InvalidArgument("pipeline: model is null")),
+      reference_(std::move(reference)),
+      extractor_(model_->artifact().features, model_->artifact().channels),
+      workspace_(model_->classifier().makeWorkspace()),
+      policy_(policy) {
+  const ModelArtifact& a = model_->artifact();
+  if (a.dbm) {
+    if (!reference_) {
+      throw InvalidArgument(std::string("pipeline: a ") + std::string(toString(a.method)) +
+                            " model needs the task's reference run");
+    }
+    if (reference_->frames.empty()) throw InvalidArgument("pipeline: the reference run has no frames");
+    if (!reference_->channels.covers(a.dbm->channels())) {
+      throw InvalidArgument("pipeline: the reference run lacks channels " + reference_->channels.missing(a.dbm->channels()));
+    }
+    reference_rate_hz_ = reference_->sampleRateHz();
+    if (std::abs(reference_rate_hz_ - a.features.sample_rate_hz) > 1e-6 * a.features.sample_rate_hz) {
+      throw InvalidArgument("pipeline: the reference run is sampled at " + std::to_string(reference_rate_hz_) +
+                            " Hz, the model at " + std::to_string(a.features.sample_rate_hz) + " Hz");
+    }
+  }
+}
+
+void ContactEventPipeline::reset() noexcept {
+  extractor_.reset();
+  policy_.reset();
+  step_ = PipelineStep{};
+  started_ = false;
+}
+
+const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
+  const ModelArtifact& a = model_->artifact();
+  validateFrame(frame, a.channels);
+  if (started_ && !(frame.t > last_t_)) {
+    throw InvalidArgument("pipeline: frame time " + std::to_string(frame.t) + " s does not increase (previous " +
+                          std::to_string(last_t_) + " s)");
+  }
+  if (!started_) {
+    started_ = true;
+    t0_ = frame.t;
+  }
+  last_t_ = frame.t;
+
+  PipelineStep& s = step_;
+  s.t = frame.t;
+  s.window_ready = extractor_.push(frame);
+  s.classified = false;
+  s.probability.fill(0.0);
+  s.distance = 0.0;
+
+  bool tbm_flag = false;
+  bool dbm_flag = false;
+  if (a.tbm) tbm_flag = a.tbm->flag(frame);
+  if (a.dbm) {
+    // Same trajectory time in the reference run; its last frame is held past its end.
+    const double idx = std::round((frame.t - t0_) * reference_rate_hz_);
+    const std::size_t last = reference_->frames.size() - 1;
+    const std::size_t i = idx <= 0.0 ? 0 : std::min(last, static_cast<std::size_t>(idx));
+    s.distance = a.dbm->distance(frame, reference_->frames[i]);
+    dbm_flag = s.distance > a.dbm->threshold();
+  }
+
+  s.detected = tbm_flag || dbm_flag;
+  s.verdict = ContactClass::kNone;
+  const bool run_classifier = a.method == DetectionMethod::kHybrid ? dbm_flag : s.detected;
+  if (run_classifier && s.window_ready) {
+    s.verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
+    s.classified = true;
+  } else if (a.method == DetectionMethod::kHybrid && tbm_flag) {
+    s.verdict = ContactClass::kTaskContact;  // a deviation the reference run explains: part of the task
+  }
+  s.command = policy_.update(frame.t, s.verdict, frame.tau_ext);
+  return s;
+}
+
+}  // namespace cep

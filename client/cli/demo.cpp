@@ -1,0 +1,230 @@
+// `cep demo`: the whole core, end to end, on the bundled sample recordings.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <memory>
+#include <ostream>
+
+#include "cep/core/contact_event_pipeline.hpp"
+#include "cep/core/error.hpp"
+#include "cep/core/evaluation.hpp"
+#include "cep/core/model_artifact.hpp"
+#include "cep/core/recording_csv.hpp"
+#include "cep/core/svm_model.hpp"
+#include "cep/core/threshold_detector.hpp"
+#include "cep/core/training_set.hpp"
+#include "commands.hpp"
+#include "csv_out.hpp"
+
+namespace cep::cli {
+namespace {
+
+struct Sample {
+  std::string name;
+  Recording recording;
+  bool test = false;
+};
+
+std::vector<Sample> loadSamples(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) {
+    if (e.is_regular_file() && e.path().extension() == ".csv") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw Error("demo: no .csv recordings in " + dir.string());
+  std::vector<Sample> samples;
+  for (const auto& f : files) {
+    Sample s{f.filename().string(), readRecordingCsv(f), false};
+    s.test = s.recording.meta("split").value_or("train") == "test";
+    samples.push_back(std::move(s));
+  }
+  return samples;
+}
+
+ChannelSet commonChannels(const std::vector<const Recording*>& recs) {
+  ChannelSet c = ChannelSet::all();
+  for (const Recording* r : recs) {
+    c.position = c.position && r->channels.position;
+    c.orientation = c.orientation && r->channels.orientation;
+    c.tau &= r->channels.tau;
+    c.wrench &= r->channels.wrench;
+    c.joint &= r->channels.joint;
+  }
+  return c;
+}
+
+double accuracy(const std::vector<int>& truth, const std::vector<int>& predicted) {
+  std::size_t ok = 0;
+  for (std::size_t i = 0; i < truth.size(); ++i) ok += truth[i] == predicted[i] ? 1 : 0;
+  return truth.empty() ? 0.0 : static_cast<double>(ok) / static_cast<double>(truth.size());
+}
+
+std::string percent(double v) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(1) << 100.0 * v << " %";
+  return s.str();
+}
+
+}  // namespace
+
+int runDemo(const DemoOptions& o, std::ostream& out) {
+  std::filesystem::create_directories(o.out);
+  out << "CEP demo: the core pipeline on " << o.samples.string() << "\n\n";
+  std::vector<Sample> samples = loadSamples(o.samples);
+  std::vector<const Recording*> free_air, train, test;
+  for (const auto& s : samples) {
+    const auto cls = recordingClass(s.recording);
+    out << "  " << std::left << std::setw(28) << s.name << std::setw(16) << s.recording.meta("kind").value_or("?")
+        << std::setw(6) << (s.test ? "test" : "train") << s.recording.frames.size() << " samples\n";
+    if (s.test) {
+      test.push_back(&s.recording);
+    } else {
+      train.push_back(&s.recording);
+      if (cls == ContactClass::kNone) free_air.push_back(&s.recording);
+    }
+  }
+  if (free_air.empty()) throw Error("demo: no free-air training recording (kind: free_air) in " + o.samples.string());
+  const bool held_out = !test.empty();
+  if (!held_out) {
+    out << "\n  (no recording has 'split: test': replaying the training recordings, so the figures are optimistic)\n";
+    test = train;
+  }
+
+  // 1. Contact event detector (TBM) from the free-air runs.
+  std::vector<Recording> free_air_copies;
+  for (const Recording* r : free_air) free_air_copies.push_back(*r);
+  const ThresholdDetector tbm = ThresholdDetector::fit(free_air_copies, 8.0);
+  const std::size_t merge_gap = 50;
+  out << "\n1. TBM detector: k = 8 sigma from " << free_air.size() << " free-air run(s)\n";
+
+  // 2. Training windows: detected events labelled with the recording's class (Alg. 1).
+  FeatureConfig cfg;
+  cfg.sample_rate_hz = train.front()->sampleRateHz();
+  const ChannelSet channels = commonChannels(train);
+  TrainingSet set;
+  for (std::size_t i = 0; i < train.size(); ++i) {
+    const Recording& r = *train[i];
+    const FeatureMatrix x = extractFeatures(r, cfg);
+    const auto events = tbm.detect(r, merge_gap);
+    appendEventWindows(set, r, x, cfg.window - 1, events, recordingClass(r), 2, i);
+  }
+  out << "2. training windows (N = " << cfg.window << ", stride 2): " << set.size() << " —";
+  for (ContactClass c : kAllContactClasses) out << ' ' << toString(c) << ' ' << set.count(c);
+  out << '\n';
+  if (set.size() < 10) throw Error("demo: too few training windows were detected");
+
+  // 3. Normalise, pick (C, gamma) by 5-fold CV on a small grid, fit with probabilities.
+  const Normalizer normalizer = Normalizer::fit(set.x);
+  FeatureMatrix scaled = set.x;
+  normalizer.apply(scaled);
+  SvmParams best;
+  double best_acc = -1.0;
+  for (double log2c : {0.0, 3.0, 6.0}) {
+    for (double log2g : {-9.0, -7.0, -5.0}) {
+      SvmParams p;
+      p.c = std::exp2(log2c);
+      p.gamma = std::exp2(log2g);
+      p.probability = false;
+      const double acc = accuracy(set.y, crossValidate(scaled, set.y, p, 5));
+      if (acc > best_acc) {
+        best_acc = acc;
+        best = p;
+      }
+    }
+  }
+  best.probability = true;
+  const SvmModel svm = SvmModel::train(scaled, set.y, best);
+  out << "3. SVM: 5-fold CV (random windows) picked C = " << best.c << ", gamma = " << best.gamma << " ("
+      << percent(best_acc) << "), " << svm.supportVectorCount() << " support vectors\n";
+
+  // 4. The model artifact: write, then load back what a server would load.
+  ModelArtifact artifact;
+  artifact.method = DetectionMethod::kTbm;
+  artifact.features = cfg;
+  artifact.channels = channels;
+  artifact.feature_names = featureNames(channels);
+  artifact.normalizer = normalizer;
+  artifact.tbm = tbm;
+  artifact.merge_gap = merge_gap;
+  artifact.svm = svm.data();
+  artifact.info = {{"created_by", "cep demo"},
+                   {"training_recordings", std::to_string(train.size())},
+                   {"training_windows", std::to_string(set.size())},
+                   {"c", std::to_string(best.c)},
+                   {"gamma", std::to_string(best.gamma)},
+                   {"cv_accuracy_random_windows", std::to_string(best_acc)}};
+  const auto model_path = o.out / "model.cepmodel";
+  saveArtifact(artifact, model_path);
+  auto model = std::make_shared<const PipelineModel>(loadArtifact(model_path));
+  out << "4. model artifact: " << model_path.string() << " (" << std::filesystem::file_size(model_path)
+      << " bytes), reloaded and verified\n";
+
+  // 5. Replay frame by frame through the per-frame pipeline.
+  out << "5. replay (" << (held_out ? "held-out" : "training") << " recordings), frame by frame:\n";
+  Evaluation total;
+  std::vector<double> frame_us;
+  for (const Recording* r : test) {
+    if (r->labels.empty() && r->events.empty()) continue;
+    ContactEventPipeline pipeline(model);
+    std::vector<ContactClass> verdicts;
+    std::vector<Reaction> reactions;
+    const std::string name = r->meta("task").value_or("recording") + "_" + r->meta("kind").value_or("");
+    std::ofstream log(o.out / ("replay_" + name + ".csv"));
+    log << "t,detected,verdict,p_none,p_task,p_control,p_collision,reaction,label\n";
+    std::string line;
+    for (std::size_t i = 0; i < r->frames.size(); ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const PipelineStep& s = pipeline.process(r->frames[i]);
+      frame_us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+      verdicts.push_back(s.verdict);
+      reactions.push_back(s.command.reaction);
+      // Open-loop replay: once a recorded event is over, the operator resumes a stopped robot.
+      if (!r->events.empty() && i + 1 < r->frames.size() && r->events[i] != 0 && r->events[i + 1] == 0) {
+        pipeline.resumeReactions();
+      }
+      line.clear();
+      appendNumber(line, s.t);
+      line += s.detected ? ",1," : ",0,";
+      line += toString(s.verdict);
+      for (double p : s.probability) {
+        line += ',';
+        appendNumber(line, p);
+      }
+      line += ',';
+      line += toString(s.command.reaction);
+      line += ',';
+      if (!r->labels.empty() && r->labels[i]) line += toString(*r->labels[i]);
+      log << line << '\n';
+    }
+    const Evaluation ev = evaluate(*r, verdicts, reactions);
+    std::size_t ok = 0;
+    for (const auto& e : ev.events) ok += e.correct ? 1 : 0;
+    out << "   " << std::left << std::setw(34) << name << " instances " << std::setw(8) << percent(ev.instanceAccuracy())
+        << " events " << ok << "/" << ev.events.size() << "  false stops " << ev.false_stops << '\n';
+    for (const auto& e : ev.events) {
+      out << "      event " << e.id << " " << std::setw(16) << toString(e.truth) << " first verdict "
+          << std::setw(16) << (e.first_verdict ? toString(*e.first_verdict) : "-") << " latency "
+          << (e.latency_s ? std::to_string(static_cast<int>(std::lround(*e.latency_s * 1000.0))) + " ms" : "-")
+          << (e.correct ? "  ok" : "  WRONG") << '\n';
+    }
+    total.merge(ev);
+  }
+  out << "\n   all: instance accuracy " << percent(total.instanceAccuracy()) << ", event accuracy "
+      << percent(total.eventAccuracy()) << ", false stops " << total.false_stops << ", missed collisions "
+      << total.missed_collisions << '\n';
+  if (!frame_us.empty()) {
+    std::sort(frame_us.begin(), frame_us.end());
+    out << "   per-frame pipeline cost (wall clock, this run): median "
+        << std::setprecision(3) << frame_us[frame_us.size() / 2] << " us, p99 "
+        << frame_us[frame_us.size() * 99 / 100] << " us over " << frame_us.size() << " frames\n";
+  }
+  out << "\nOutputs in " << o.out.string() << ": model.cepmodel, replay_*.csv. Inspect the model with:\n"
+      << "  build/bin/cep inspect --model " << model_path.string() << '\n';
+  return 0;
+}
+
+}  // namespace cep::cli

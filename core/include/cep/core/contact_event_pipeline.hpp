@@ -1,0 +1,112 @@
+#pragma once
+/// @file
+/// The run-time Contact Event Pipeline (thesis Alg. 2): per frame, features over the
+/// sliding window, contact event detection (TBM/DBM/HYBRID), contact type classification
+/// by the SVM when a contact is flagged, and the reaction policy.
+///
+/// Split as in Pinocchio / TF Serving: a PipelineModel is immutable and shared by every
+/// stream (hold it by shared_ptr so a hot swap never frees it under a running stream);
+/// each stream owns a ContactEventPipeline built from it, which preallocates all its
+/// scratch space, so process() allocates nothing.
+
+#include <array>
+#include <memory>
+#include <span>
+
+#include "cep/core/contact_class.hpp"
+#include "cep/core/fast_svm_predictor.hpp"
+#include "cep/core/feature_extractor.hpp"
+#include "cep/core/model_artifact.hpp"
+#include "cep/core/reaction_policy.hpp"
+#include "cep/core/recording.hpp"
+
+namespace cep {
+
+/// Contact type classifier (CTC): the normaliser plus the fast SVM of an artifact.
+/// Immutable and thread-safe; each caller brings its own Workspace.
+class ContactTypeClassifier {
+ public:
+  /// Per-caller scratch space (normalised features, SVM workspace, probabilities).
+  struct Workspace {
+    std::vector<double> scaled;
+    std::vector<double> probability;
+    FastSvmPredictor::Workspace svm;
+  };
+
+  /// Builds from an artifact's normaliser and SVM. Throws ModelError if inconsistent.
+  ContactTypeClassifier(const Normalizer& normalizer, const SvmModelData& svm);
+  Workspace makeWorkspace() const;
+  /// Classifies one raw (un-normalised) feature vector; writes the probability of each
+  /// class, indexed by class id (0 for classes the model does not know), into `probability`.
+  /// No allocation. Throws InvalidArgument on a size mismatch.
+  ContactClass classify(std::span<const double> features, Workspace& ws,
+                        std::array<double, kContactClassCount>& probability) const;
+  std::size_t featureCount() const noexcept { return normalizer_.size(); }
+
+ private:
+  Normalizer normalizer_;
+  FastSvmPredictor svm_;
+};
+
+/// The immutable, shared part of a pipeline: the artifact and its compiled classifier.
+class PipelineModel {
+ public:
+  /// Validates the artifact and compiles its classifier. Throws ModelError.
+  explicit PipelineModel(ModelArtifact artifact);
+  const ModelArtifact& artifact() const noexcept { return artifact_; }
+  const ContactTypeClassifier& classifier() const noexcept { return classifier_; }
+
+ private:
+  ModelArtifact artifact_;
+  ContactTypeClassifier classifier_;
+};
+
+/// What the pipeline says about one frame.
+struct PipelineStep {
+  double t = 0.0;                 ///< frame time [s]
+  bool window_ready = false;      ///< the feature window is full
+  bool detected = false;          ///< the contact event detector flagged this frame
+  bool classified = false;        ///< the SVM ran on this frame
+  double distance = 0.0;          ///< DBM distance d_t (0 for TBM)
+  ContactClass verdict = ContactClass::kNone;
+  std::array<double, kContactClassCount> probability{};  ///< by class id; zeros when not classified
+  ReactionCommand command;        ///< what the robot should do now
+};
+
+/// One robot stream's pipeline. Not thread-safe; one per stream.
+class ContactEventPipeline {
+ public:
+  /// `reference` is the task's free-air run, required for DBM and HYBRID models (aligned by
+  /// time since the stream's first frame). Throws InvalidArgument if it is missing, lacks a
+  /// channel the model needs, or has a different sample rate than the model.
+  ContactEventPipeline(std::shared_ptr<const PipelineModel> model, const ReactionPolicyConfig& policy = {},
+                       std::shared_ptr<const Recording> reference = nullptr);
+
+  /// Processes one frame. Throws InvalidArgument (naming the field) for a NaN/infinite
+  /// value in a channel the model needs, or a time that does not increase; the pipeline's
+  /// state is unchanged by a rejected frame. No heap allocation on the accepted path.
+  const PipelineStep& process(const Frame& frame);
+  /// Forgets the stream (window, reference alignment, reaction state).
+  void reset() noexcept;
+  /// Re-arms the reaction policy only (an operator's explicit resume after a stop); the
+  /// feature window and reference alignment are kept.
+  void resumeReactions() noexcept { policy_.reset(); }
+
+  const PipelineModel& model() const noexcept { return *model_; }
+  const PipelineStep& last() const noexcept { return step_; }
+  PolicyState policyState() const noexcept { return policy_.state(); }
+
+ private:
+  std::shared_ptr<const PipelineModel> model_;
+  std::shared_ptr<const Recording> reference_;
+  double reference_rate_hz_ = 0.0;
+  FeatureExtractor extractor_;
+  ContactTypeClassifier::Workspace workspace_;
+  ReactionPolicy policy_;
+  PipelineStep step_;
+  bool started_ = false;
+  double t0_ = 0.0;
+  double last_t_ = 0.0;
+};
+
+}  // namespace cep

@@ -1,0 +1,47 @@
+#pragma once
+/// @file
+/// Labelled training windows from recordings (thesis Alg. 1, SPEC §6).
+
+#include <cstddef>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "cep/core/contact_class.hpp"
+#include "cep/core/contact_event.hpp"
+#include "cep/core/feature_matrix.hpp"
+#include "cep/core/recording.hpp"
+
+namespace cep {
+
+/// Feature rows with their class ids, the recording each came from (for grouped CV)
+/// and the sample index of the window's newest frame.
+struct TrainingSet {
+  FeatureMatrix x;
+  std::vector<int> y;                  ///< contact class id per row
+  std::vector<std::size_t> group;      ///< caller's recording index per row
+  std::vector<std::size_t> sample;     ///< index of the window's newest sample in its recording
+
+  std::size_t size() const noexcept { return y.size(); }
+  /// Number of rows of class c.
+  std::size_t count(ContactClass c) const noexcept;
+};
+
+/// The class a whole recording stands for, from its metadata `kind`
+/// (free_air -> none, task_contact, control_contact, collision); nullopt for `mixed` or none.
+std::optional<ContactClass> recordingClass(const Recording& r);
+
+/// Appends the windows of `features` (rows from extractFeatures(): row i is the window
+/// ending at sample first_sample + i) that end inside one of `events`, every `stride`-th
+/// sample of each event. The label of a window ending at sample s:
+///   - with ground truth (label or event column): `none` if s is not in true contact
+///     (a detector false positive the classifier must learn to reject); otherwise the
+///     ground-truth label at s if there is one, else `recording_class`;
+///   - without ground truth: `recording_class`.
+/// Windows whose label would be unknown (no class for a mixed recording) are skipped.
+/// Throws InvalidArgument on stride 0 or a feature matrix that does not fit the recording.
+void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
+                        std::size_t first_sample, std::span<const ContactEvent> events,
+                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group);
+
+}  // namespace cep

@@ -1,0 +1,55 @@
+#include "cep/core/training_set.hpp"
+
+#include <algorithm>
+#include <string>
+
+#include "cep/core/error.hpp"
+
+namespace cep {
+
+std::size_t TrainingSet::count(ContactClass c) const noexcept {
+  return static_cast<std::size_t>(std::count(y.begin(), y.end(), toId(c)));
+}
+
+std::optional<ContactClass> recordingClass(const Recording& r) {
+  const auto kind = r.meta("kind");
+  if (!kind) return std::nullopt;
+  if (*kind == "free_air") return ContactClass::kNone;
+  return parseContactClass(*kind);  // task_contact, control_contact, collision; mixed -> nullopt
+}
+
+void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
+                        std::size_t first_sample, std::span<const ContactEvent> events,
+                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group) {
+  if (stride == 0) throw InvalidArgument("training windows: stride must be at least 1");
+  if (features.rows() + first_sample > recording.frames.size()) {
+    throw InvalidArgument("training windows: " + std::to_string(features.rows()) + " feature rows from sample " +
+                          std::to_string(first_sample) + " do not fit a recording of " +
+                          std::to_string(recording.frames.size()) + " samples");
+  }
+  const bool has_labels = !recording.labels.empty();
+  const bool has_events = !recording.events.empty();
+  const std::size_t end_sample = first_sample + features.rows();
+  for (const ContactEvent& e : events) {
+    const std::size_t begin = std::max(e.begin, first_sample);
+    for (std::size_t s = begin; s < std::min(e.end, end_sample); s += stride) {
+      std::optional<ContactClass> label = recording_class;
+      if (has_labels || has_events) {
+        const bool in_contact = has_events ? recording.events[s] != 0
+                                           : (recording.labels[s].has_value() && *recording.labels[s] != ContactClass::kNone);
+        if (!in_contact) {
+          label = ContactClass::kNone;
+        } else if (has_labels && recording.labels[s].has_value()) {
+          label = *recording.labels[s];
+        }
+      }
+      if (!label) continue;
+      set.x.appendRow(features.row(s - first_sample));
+      set.y.push_back(toId(*label));
+      set.group.push_back(group);
+      set.sample.push_back(s);
+    }
+  }
+}
+
+}  // namespace cep
