@@ -49,6 +49,7 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 find_package(LibSvm REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(client)

@@ -6,6 +6,8 @@ add_executable(cep_bench
   detector_bench.cpp
   svm_bench.cpp
   pipeline_bench.cpp
+  ${PROJECT_SOURCE_DIR}/tests/support/test_data.cpp
+  ${PROJECT_SOURCE_DIR}/tests/support/test_model.cpp
 )
 target_include_directories(cep_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(cep_bench PRIVATE cep::core benchmark::benchmark LibSvm::svm cep::build_flags)

@@ -22,7 +22,6 @@ add_library(cep_core STATIC
 )
 add_library(cep::core ALIAS cep_core)
 target_include_directories(cep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-find_package(nlohmann_json 3 REQUIRED)
 target_link_libraries(cep_core
   PRIVATE Eigen3::Eigen LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 set_target_properties(cep_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -5,6 +5,7 @@ include(GoogleTest)
 add_executable(cep_core_tests
   support/alloc_counter.cpp
   support/test_data.cpp
+  support/test_model.cpp
   core/frame_test.cpp
   core/recording_csv_test.cpp
   core/feature_extractor_test.cpp
@@ -23,7 +24,7 @@ add_executable(cep_core_tests
   core/contact_event_pipeline_test.cpp
 )
 target_include_directories(cep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_core_tests PRIVATE cep::core GTest::gtest GTest::gtest_main LibSvm::svm cep::build_flags)
+target_link_libraries(cep_core_tests PRIVATE cep::core GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_core_tests PRIVATE
   CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CEP_REFERENCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/reference")

@@ -23,6 +23,12 @@ constexpr std::string_view kMagic = "CEP-MODEL-ARTIFACT";
   throw ModelError("model artifact " + source + ": " + what);
 }
 
+/// The message of a nested error without its "cep: " prefix, to embed in another message.
+std::string reason(const std::exception& e) {
+  const std::string w = e.what();
+  return w.rfind("cep: ", 0) == 0 ? w.substr(5) : w;
+}
+
 const json& field(const json& obj, const std::string& key, const std::string& path, const std::string& source) {
   if (!obj.is_object()) fail(source, path + " is not an object");
   auto it = obj.find(key);
@@ -162,7 +168,7 @@ FeatureConfig featureConfigFromJson(const json& j, const std::string& source) {
   try {
     f.validate();
   } catch (const Error& e) {
-    fail(source, std::string("/features: ") + e.what());
+    fail(source, "/features: " + reason(e));
   }
   return f;
 }
@@ -223,7 +229,7 @@ void ModelArtifact::validate() const {
   try {
     features.validate();
   } catch (const Error& e) {
-    bad(std::string("feature config: ") + e.what());
+    bad("feature config: " + reason(e));
   }
   const auto expected = featureNames(channels);
   if (expected.empty()) bad("the channel set yields no features");
@@ -383,7 +389,7 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
   } catch (const ModelError&) {
     throw;
   } catch (const Error& e) {
-    fail(source, std::string("/normalizer: ") + e.what());
+    fail(source, "/normalizer: " + reason(e));
   }
   try {
     if (j.contains("tbm")) {
@@ -402,7 +408,7 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
   } catch (const ModelError&) {
     throw;
   } catch (const Error& e) {
-    fail(source, std::string("detector: ") + e.what());
+    fail(source, "detector: " + reason(e));
   }
   a.merge_gap = getSize(j, "merge_gap", "", source);
   a.svm = svmFromJson(field(j, "svm", "", source), source);
@@ -417,7 +423,7 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
   try {
     a.validate();
   } catch (const ModelError& e) {
-    fail(source, e.what());
+    fail(source, reason(e));
   }
   return a;
 }

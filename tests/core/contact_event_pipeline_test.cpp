@@ -1,1 +1,193 @@
-// TODO(issue 2): tests written in this session
+#include "cep/core/contact_event_pipeline.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "cep/core/error.hpp"
+#include "cep/core/evaluation.hpp"
+#include "cep/core/svm_model.hpp"
+#include "cep/core/threshold_detector.hpp"
+#include "support/alloc_counter.hpp"
+#include "support/test_model.hpp"
+
+namespace cep {
+namespace {
+
+const test::SyntheticTask& task() {
+  static const test::SyntheticTask t = test::syntheticTask(7);
+  return t;
+}
+
+std::shared_ptr<const PipelineModel> tbmModel() {
+  static const auto m = std::make_shared<const PipelineModel>(test::trainedTestArtifact(DetectionMethod::kTbm));
+  return m;
+}
+
+std::shared_ptr<const PipelineModel> dbmModel() {
+  static const auto m = std::make_shared<const PipelineModel>(test::trainedTestArtifact(DetectionMethod::kDbm));
+  return m;
+}
+
+struct Replay {
+  std::vector<PipelineStep> steps;
+  std::vector<ContactClass> verdicts;
+  std::vector<Reaction> reactions;
+};
+
+Replay replay(ContactEventPipeline& p, const Recording& r) {
+  Replay out;
+  for (const Frame& f : r.frames) {
+    out.steps.push_back(p.process(f));
+    out.verdicts.push_back(out.steps.back().verdict);
+    out.reactions.push_back(out.steps.back().command.reaction);
+  }
+  return out;
+}
+
+TEST(ContactEventPipeline, FreeAirGivesNoneAndNoStop) {
+  ContactEventPipeline p(tbmModel());
+  const Replay r = replay(p, task().free_air);
+  for (const auto& s : r.steps) {
+    EXPECT_FALSE(s.detected) << "t = " << s.t;
+    EXPECT_EQ(s.verdict, ContactClass::kNone);
+    EXPECT_EQ(s.command.reaction, Reaction::kContinue);
+  }
+}
+
+TEST(ContactEventPipeline, CollisionIsDetectedAndStopsTheRobot) {
+  ContactEventPipeline p(tbmModel());
+  const Replay r = replay(p, task().collision);
+  const Evaluation ev = evaluate(task().collision, r.verdicts, r.reactions);
+  ASSERT_FALSE(ev.events.empty());
+  EXPECT_TRUE(ev.events.front().stop_issued);
+  EXPECT_EQ(ev.events.front().first_verdict, ContactClass::kCollision);
+  EXPECT_EQ(ev.false_stops, 0u);
+  EXPECT_EQ(p.policyState(), PolicyState::kStopped);  // held until a tap or an explicit resume
+}
+
+TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
+  // Independent path: batch features, the normaliser, and libsvm's own svm_predict_probability.
+  const ModelArtifact& a = tbmModel()->artifact();
+  const Recording& rec = task().control;
+  const FeatureMatrix x = extractFeatures(rec, a.features);
+  const SvmModel libsvm = SvmModel::fromData(a.svm);
+  ContactEventPipeline p(tbmModel());
+  std::size_t classified = 0;
+  std::vector<double> prob(a.svm.label.size());
+  for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+    const PipelineStep& s = p.process(rec.frames[i]);
+    EXPECT_EQ(s.detected, a.tbm->flag(rec.frames[i]));
+    if (!s.classified) continue;
+    ++classified;
+    std::vector<double> row(x.row(i - (a.features.window - 1)).begin(), x.row(i - (a.features.window - 1)).end());
+    a.normalizer.apply(std::span<double>(row));
+    const int label = libsvm.predictProbability(row, prob);
+    EXPECT_EQ(toId(s.verdict), label);
+    for (std::size_t k = 0; k < prob.size(); ++k) {
+      EXPECT_NEAR(s.probability[static_cast<std::size_t>(a.svm.label[k])], prob[k], 1e-9);
+    }
+  }
+  EXPECT_GT(classified, 100u);
+}
+
+TEST(ContactEventPipeline, ProcessAllocatesNothingPerFrame) {
+  ContactEventPipeline p(tbmModel());
+  const auto& frames = task().collision.frames;
+  for (std::size_t i = 0; i < 100; ++i) p.process(frames[i]);
+  std::size_t classified = 0;
+  test::AllocationScope scope;
+  for (std::size_t i = 100; i < frames.size(); ++i) classified += p.process(frames[i]).classified ? 1 : 0;
+  EXPECT_EQ(scope.count(), 0u);
+  EXPECT_GT(classified, 50u);  // the SVM path ran inside the scope
+}
+
+TEST(ContactEventPipeline, RejectsBadFrameAndKeepsItsState) {
+  ContactEventPipeline p(tbmModel());
+  const auto& frames = task().free_air.frames;
+  for (std::size_t i = 0; i < 10; ++i) p.process(frames[i]);
+  Frame bad = frames[10];
+  bad.tau_ext[2] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    p.process(bad);
+    FAIL() << "NaN accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("tau3"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(p.process(frames[9]), InvalidArgument);  // time going backwards
+  EXPECT_NO_THROW(p.process(frames[10]));
+  EXPECT_DOUBLE_EQ(p.last().t, frames[10].t);
+}
+
+TEST(ContactEventPipeline, StreamLackingAModelChannelIsRejected) {
+  ContactEventPipeline p(tbmModel());
+  Frame f = task().free_air.frames[0];
+  f.w[2] = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(p.process(f), InvalidArgument);
+}
+
+TEST(ContactEventPipeline, DbmNeedsAMatchingReference) {
+  EXPECT_THROW(ContactEventPipeline{dbmModel()}, InvalidArgument);
+  auto empty = std::make_shared<const Recording>();
+  EXPECT_THROW((ContactEventPipeline{dbmModel(), {}, empty}), InvalidArgument);
+  Recording other_rate = task().free_air;
+  other_rate.setMeta("sample_rate_hz", "1000");
+  EXPECT_THROW((ContactEventPipeline{dbmModel(), {}, std::make_shared<const Recording>(other_rate)}), InvalidArgument);
+  EXPECT_THROW(ContactEventPipeline{nullptr}, InvalidArgument);
+}
+
+TEST(ContactEventPipeline, DbmReplayOfTheReferenceHasZeroDistance) {
+  auto ref = std::make_shared<const Recording>(task().free_air);
+  ContactEventPipeline p(dbmModel(), {}, ref);
+  for (const Frame& f : ref->frames) {
+    const auto& s = p.process(f);
+    EXPECT_EQ(s.distance, 0.0);
+    EXPECT_FALSE(s.detected);
+  }
+}
+
+TEST(ContactEventPipeline, DbmFlagsContactsAgainstTheReference) {
+  auto ref = std::make_shared<const Recording>(task().free_air);
+  ContactEventPipeline p(dbmModel(), {}, ref);
+  const Replay r = replay(p, task().control);
+  std::size_t flagged_in_contact = 0, flagged_outside = 0;
+  for (std::size_t i = 0; i < r.steps.size(); ++i) {
+    if (!r.steps[i].detected) continue;
+    (task().control.events[i] != 0 ? flagged_in_contact : flagged_outside) += 1;
+  }
+  EXPECT_GT(flagged_in_contact, 100u);
+  EXPECT_LT(flagged_outside, flagged_in_contact / 10);
+}
+
+TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {
+  ModelArtifact a = test::trainedTestArtifact(DetectionMethod::kDbm);
+  a.method = DetectionMethod::kHybrid;
+  a.tbm = ThresholdDetector::fit(std::vector<Recording>{task().free_air}, 8.0);
+  a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), 1e300);  // DBM never fires
+  auto model = std::make_shared<const PipelineModel>(a);
+  ContactEventPipeline p(model, {}, std::make_shared<const Recording>(task().free_air));
+  std::size_t task_verdicts = 0;
+  for (const Frame& f : task().task.frames) {
+    const auto& s = p.process(f);
+    EXPECT_FALSE(s.classified);
+    if (s.detected) {
+      EXPECT_EQ(s.verdict, ContactClass::kTaskContact);
+      ++task_verdicts;
+    }
+  }
+  EXPECT_GT(task_verdicts, 100u);
+}
+
+TEST(ContactEventPipeline, ResetForgetsTheStream) {
+  ContactEventPipeline p(tbmModel());
+  const auto& frames = task().collision.frames;
+  for (const Frame& f : frames) p.process(f);
+  ASSERT_EQ(p.policyState(), PolicyState::kStopped);
+  p.reset();
+  EXPECT_EQ(p.policyState(), PolicyState::kNominal);
+  EXPECT_FALSE(p.process(frames[0]).window_ready);  // window refills; time may start over
+}
+
+}  // namespace
+}  // namespace cep

@@ -1,0 +1,108 @@
+#include "cep/core/evaluation.hpp"
+
+#include <gtest/gtest.h>
+
+#include "cep/core/error.hpp"
+
+namespace cep {
+namespace {
+
+// 100 samples at 100 Hz: a control event at 10..30, a collision event at 60..80 whose
+// first 10 samples are labelled (the impact), contact force ramps 0.5 N per sample.
+Recording groundTruth() {
+  Recording r;
+  r.channels = ChannelSet::all();
+  r.setMeta("kind", "mixed");
+  r.frames.resize(100);
+  r.labels.assign(100, ContactClass::kNone);
+  r.events.assign(100, 0);
+  r.contact_force.assign(100, 0.0);
+  for (std::size_t i = 0; i < 100; ++i) r.frames[i].t = 0.01 * static_cast<double>(i);
+  for (std::size_t i = 10; i < 30; ++i) {
+    r.labels[i] = ContactClass::kControlContact;
+    r.events[i] = 1;
+    r.contact_force[i] = 0.5 * static_cast<double>(i - 10);
+  }
+  for (std::size_t i = 60; i < 80; ++i) {
+    r.labels[i] = i < 70 ? std::optional(ContactClass::kCollision) : std::nullopt;
+    r.events[i] = 2;
+    r.contact_force[i] = 0.5 * static_cast<double>(i - 60);
+  }
+  return r;
+}
+
+TEST(Evaluation, PerfectVerdictsScoreEverything) {
+  const Recording r = groundTruth();
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  for (std::size_t i = 10; i < 30; ++i) v[i] = ContactClass::kControlContact;
+  for (std::size_t i = 60; i < 80; ++i) v[i] = ContactClass::kCollision;
+  for (std::size_t i = 64; i < 100; ++i) re[i] = Reaction::kStop;
+  const Evaluation ev = evaluate(r, v, re);
+  EXPECT_EQ(ev.labelled_samples, 90u);  // 10 unlabelled collision samples
+  EXPECT_DOUBLE_EQ(ev.instanceAccuracy(), 1.0);
+  ASSERT_EQ(ev.events.size(), 2u);
+  EXPECT_TRUE(ev.events[0].correct);
+  EXPECT_TRUE(ev.events[1].correct);
+  EXPECT_EQ(ev.events[1].truth, ContactClass::kCollision);
+  // Onset = first sample with force > 1 N: sample 13 (1.5 N) for the control event.
+  ASSERT_TRUE(ev.events[0].latency_s.has_value());
+  EXPECT_NEAR(*ev.events[0].latency_s, 0.0, 1e-12);  // correct verdict already at onset
+  ASSERT_TRUE(ev.events[1].latency_s.has_value());
+  EXPECT_NEAR(*ev.events[1].latency_s, 0.64 - 0.63, 1e-12);  // stop at 64, onset at 63
+  EXPECT_EQ(ev.false_stops, 0u);
+  EXPECT_EQ(ev.missed_collisions, 0u);
+  EXPECT_EQ(ev.confusion[2][2], 20u);
+}
+
+TEST(Evaluation, StrictEventAccuracy) {
+  const Recording r = groundTruth();
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  // Control event: first verdict wrong (collision) then right -> wrong event.
+  v[12] = ContactClass::kCollision;
+  for (std::size_t i = 13; i < 30; ++i) v[i] = ContactClass::kControlContact;
+  // Collision classified right but no stop -> wrong event, missed collision.
+  for (std::size_t i = 60; i < 70; ++i) v[i] = ContactClass::kCollision;
+  const Evaluation ev = evaluate(r, v, re);
+  EXPECT_FALSE(ev.events[0].correct);
+  EXPECT_FALSE(ev.events[1].correct);
+  EXPECT_EQ(ev.missed_collisions, 1u);
+  EXPECT_DOUBLE_EQ(ev.eventAccuracy(), 0.0);
+  EXPECT_EQ(ev.eventAccuracy(ContactClass::kControlContact), 0.0);
+  EXPECT_FALSE(ev.eventAccuracy(ContactClass::kTaskContact).has_value());
+}
+
+TEST(Evaluation, ControlEventNeedsNinetyPercentOfItsLabelledSamples) {
+  const Recording r = groundTruth();
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  for (std::size_t i = 10; i < 28; ++i) v[i] = ContactClass::kControlContact;  // 18/20 = 90 %
+  EXPECT_TRUE(evaluate(r, v, re).events[0].correct);
+  v[27] = ContactClass::kNone;  // 17/20 = 85 %
+  EXPECT_FALSE(evaluate(r, v, re).events[0].correct);
+}
+
+TEST(Evaluation, StopOutsideACollisionIsAFalseStop) {
+  const Recording r = groundTruth();
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  re[40] = re[41] = Reaction::kStop;   // one false stop (one onset)
+  re[50] = Reaction::kRetract;         // another
+  EXPECT_EQ(evaluate(r, v, re).false_stops, 2u);
+}
+
+TEST(Evaluation, RejectsMismatchedSizesAndMissingGroundTruth) {
+  const Recording r = groundTruth();
+  std::vector<ContactClass> v(99, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  EXPECT_THROW(evaluate(r, v, re), InvalidArgument);
+  Recording bare = r;
+  bare.labels.clear();
+  bare.events.clear();
+  v.resize(100);
+  EXPECT_THROW(evaluate(bare, v, re), InvalidArgument);
+}
+
+}  // namespace
+}  // namespace cep

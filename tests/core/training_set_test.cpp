@@ -1,0 +1,99 @@
+#include "cep/core/training_set.hpp"
+
+#include <gtest/gtest.h>
+
+#include "cep/core/error.hpp"
+
+namespace cep {
+namespace {
+
+Recording recordingOf(std::size_t n, const std::string& kind) {
+  Recording r;
+  r.channels = ChannelSet::all();
+  r.frames.resize(n);
+  for (std::size_t i = 0; i < n; ++i) r.frames[i].t = 0.002 * static_cast<double>(i);
+  r.setMeta("kind", kind);
+  return r;
+}
+
+FeatureMatrix rowsNumbered(std::size_t rows, std::size_t first_sample) {
+  FeatureMatrix x(rows, 2);
+  for (std::size_t i = 0; i < rows; ++i) {
+    x(i, 0) = static_cast<double>(first_sample + i);  // the sample the row belongs to
+    x(i, 1) = -1.0;
+  }
+  return x;
+}
+
+TEST(TrainingSet, RecordingClassFromKind) {
+  EXPECT_EQ(recordingClass(recordingOf(1, "free_air")), ContactClass::kNone);
+  EXPECT_EQ(recordingClass(recordingOf(1, "collision")), ContactClass::kCollision);
+  EXPECT_EQ(recordingClass(recordingOf(1, "task_contact")), ContactClass::kTaskContact);
+  EXPECT_FALSE(recordingClass(recordingOf(1, "mixed")).has_value());
+  EXPECT_FALSE(recordingClass(Recording{}).has_value());
+}
+
+TEST(TrainingSet, WithoutGroundTruthEventWindowsTakeTheRecordingClass) {
+  const Recording r = recordingOf(100, "control_contact");
+  const FeatureMatrix x = rowsNumbered(91, 9);  // window N = 10: first row is sample 9
+  TrainingSet set;
+  const std::vector<ContactEvent> events{{5, 20}, {50, 53}};
+  appendEventWindows(set, r, x, 9, events, recordingClass(r), 2, 4);
+  // Event 1 clipped to samples 9..19 (stride 2: 9,11,...,19), event 2: 50, 52.
+  const std::vector<std::size_t> expected{9, 11, 13, 15, 17, 19, 50, 52};
+  ASSERT_EQ(set.sample, expected);
+  for (std::size_t i = 0; i < set.size(); ++i) {
+    EXPECT_EQ(set.x(i, 0), static_cast<double>(set.sample[i]));  // the right row was taken
+    EXPECT_EQ(set.y[i], toId(ContactClass::kControlContact));
+    EXPECT_EQ(set.group[i], 4u);
+  }
+}
+
+TEST(TrainingSet, DetectionsOutsideTrueContactBecomeNone) {
+  Recording r = recordingOf(60, "collision");
+  r.events.assign(60, 0);
+  r.labels.assign(60, ContactClass::kNone);
+  for (std::size_t i = 30; i < 50; ++i) {
+    r.events[i] = 1;
+    r.labels[i] = i < 40 ? std::optional(ContactClass::kCollision) : std::nullopt;  // SPEC §7: only the impact
+  }
+  const FeatureMatrix x = rowsNumbered(60, 0);
+  TrainingSet set;
+  const std::vector<ContactEvent> events{{25, 55}};
+  appendEventWindows(set, r, x, 0, events, recordingClass(r), 1, 0);
+  ASSERT_EQ(set.size(), 30u);
+  EXPECT_EQ(set.count(ContactClass::kNone), 10u);       // 25..29 and 50..54
+  EXPECT_EQ(set.count(ContactClass::kCollision), 20u);  // labelled and unlabelled parts of the event
+}
+
+TEST(TrainingSet, MixedRecordingUsesGroundTruthLabels) {
+  Recording r = recordingOf(20, "mixed");
+  r.labels.assign(20, ContactClass::kNone);
+  r.events.assign(20, 0);
+  for (std::size_t i = 5; i < 10; ++i) {
+    r.labels[i] = ContactClass::kTaskContact;
+    r.events[i] = 1;
+  }
+  for (std::size_t i = 10; i < 15; ++i) {
+    r.labels[i] = ContactClass::kControlContact;
+    r.events[i] = 1;
+  }
+  TrainingSet set;
+  const std::vector<ContactEvent> events{{5, 15}};
+  appendEventWindows(set, r, rowsNumbered(20, 0), 0, events, recordingClass(r), 1, 0);
+  EXPECT_EQ(set.count(ContactClass::kTaskContact), 5u);
+  EXPECT_EQ(set.count(ContactClass::kControlContact), 5u);
+}
+
+TEST(TrainingSet, RejectsZeroStrideAndMismatchedFeatures) {
+  const Recording r = recordingOf(10, "collision");
+  TrainingSet set;
+  const std::vector<ContactEvent> events{{0, 5}};
+  EXPECT_THROW(appendEventWindows(set, r, rowsNumbered(10, 0), 0, events, ContactClass::kCollision, 0, 0),
+               InvalidArgument);
+  EXPECT_THROW(appendEventWindows(set, r, rowsNumbered(10, 5), 5, events, ContactClass::kCollision, 1, 0),
+               InvalidArgument);
+}
+
+}  // namespace
+}  // namespace cep

@@ -1,0 +1,25 @@
+#pragma once
+/// @file
+/// Small trained model artifacts on synthetic data, for tests and benchmarks.
+
+#include <vector>
+
+#include "cep/core/model_artifact.hpp"
+#include "cep/core/recording.hpp"
+
+namespace cep::test {
+
+/// Synthetic recordings of each kind for one task: free-air reference (seed), and
+/// task/control/collision executions of the same motion with contacts added.
+struct SyntheticTask {
+  Recording free_air;
+  Recording task;
+  Recording control;
+  Recording collision;
+};
+SyntheticTask syntheticTask(std::uint32_t seed, double duration_s = 8.0, double rate_hz = 500.0);
+
+/// A TBM (4 classes) or DBM (3 classes) artifact trained on syntheticTask(seed) recordings.
+ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed = 7);
+
+}  // namespace cep::test
