@@ -1,1 +1,197 @@
-// TODO(issue 2)
+// End-to-end tests of build/bin/cep: run the real executable on real files.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include "cep/core/changepoints.hpp"
+#include "cep/core/feature_extractor.hpp"
+#include "cep/core/recording_csv.hpp"
+
+namespace cep {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kSamples = fs::path(CEP_SOURCE_DIR) / "data" / "samples";
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("cep_cli_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  static std::string slurp(const fs::path& p) {
+    std::ifstream in(p);
+    std::ostringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+
+  CliRun cep(const std::string& args) const {
+    const fs::path out = dir_ / "stdout.txt";
+    const fs::path err = dir_ / "stderr.txt";
+    const std::string cmd = std::string(CEP_BIN_DIR) + "/cep " + args + " >" + out.string() + " 2>" + err.string();
+    const int status = std::system(cmd.c_str());
+    CliRun r;
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = slurp(out);
+    r.err = slurp(err);
+    return r;
+  }
+
+  fs::path dir_;
+};
+
+std::vector<std::string> splitCsv(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream s(line);
+  std::string cell;
+  while (std::getline(s, cell, ',')) cells.push_back(cell);
+  return cells;
+}
+
+TEST_F(CliTest, FeaturesWritesOneExactRowPerFullWindow) {
+  const fs::path rec_path = kSamples / "control_contact.csv";
+  const fs::path out = dir_ / "f.csv";
+  const CliRun r = cep("features --recording " + rec_path.string() + " --out " + out.string() + " --window 40 --lag 5");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+
+  const Recording rec = readRecordingCsv(rec_path);
+  FeatureConfig cfg;
+  cfg.window = 40;
+  cfg.lag = 5;
+  cfg.sample_rate_hz = rec.sampleRateHz();
+  const FeatureMatrix expected = extractFeatures(rec, cfg);
+
+  std::ifstream in(out);
+  std::string line;
+  ASSERT_TRUE(std::getline(in, line));
+  const auto header = splitCsv(line);
+  ASSERT_EQ(header.size(), 185u);
+  EXPECT_EQ(header[0], "t");
+  EXPECT_EQ(header[1], "mean_tau1");
+  EXPECT_EQ(std::vector<std::string>(header.begin() + 1, header.end()), featureNames(rec.channels));
+  std::size_t row = 0;
+  while (std::getline(in, line)) {
+    const auto cells = splitCsv(line);
+    ASSERT_EQ(cells.size(), 185u) << "row " << row;
+    EXPECT_EQ(std::stod(cells[0]), rec.frames[row + cfg.window - 1].t);  // first row is sample N-1
+    for (std::size_t c = 0; c < 184; ++c) {
+      EXPECT_EQ(std::stod(cells[c + 1]), expected(row, c)) << "row " << row << " " << header[c + 1];
+    }
+    ++row;
+  }
+  EXPECT_EQ(row, rec.frames.size() - cfg.window + 1);
+}
+
+TEST_F(CliTest, FeaturesRejectsAMalformedRecordingNamingFileAndLine) {
+  const fs::path bad = dir_ / "bad.csv";
+  std::ofstream(bad) << "t,tau1\n0,1\n0.002,x\n";
+  const CliRun r = cep("features --recording " + bad.string() + " --out " + (dir_ / "f.csv").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("bad.csv:3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("tau1"), std::string::npos) << r.err;
+}
+
+TEST_F(CliTest, ChangepointsPrintsTheOptimalIndices) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n(0.0, 1.0);
+  std::vector<double> d;
+  for (int i = 0; i < 600; ++i) d.push_back((i >= 200 && i < 350 ? 6.0 : 1.0) * n(rng));
+  const fs::path series = dir_ / "d.csv";
+  {
+    std::ofstream s(series);
+    s << "distance\n";
+    s.precision(17);
+    for (double v : d) s << v << '\n';
+  }
+  const CliRun r = cep("changepoints --series " + series.string() + " --count 2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::stringstream got(r.out);
+  std::vector<std::size_t> cps;
+  for (std::size_t v; got >> v;) cps.push_back(v);
+  EXPECT_EQ(cps, findChangepoints(d, 2).changepoints);
+  ASSERT_EQ(cps.size(), 2u);
+  EXPECT_NEAR(static_cast<double>(cps[0]), 200.0, 5.0);
+  EXPECT_NEAR(static_cast<double>(cps[1]), 350.0, 5.0);
+}
+
+TEST_F(CliTest, ChangepointsRejectsBadSeries) {
+  const fs::path series = dir_ / "d.csv";
+  std::ofstream(series) << "1\n2\nabc\n4\n";
+  CliRun r = cep("changepoints --series " + series.string() + " --count 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("d.csv:3"), std::string::npos) << r.err;
+  std::ofstream(series, std::ios::trunc) << "1\n2\n3\n";
+  r = cep("changepoints --series " + series.string() + " --count 1");  // too short for min length 10
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_FALSE(r.err.empty());
+}
+
+TEST_F(CliTest, DetectFindsTheContactEventsWithAFittedTbm) {
+  const CliRun r = cep("detect --recording " + (kSamples / "control_contact.csv").string() + " --free-air " +
+                    (kSamples / "free_air_1.csv").string() + " --free-air " + (kSamples / "free_air_2.csv").string() +
+                    " --flags-out " + (dir_ / "flags.csv").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::stringstream s(r.out);
+  std::string line;
+  std::getline(s, line);
+  EXPECT_EQ(line, "event,begin,end,t_begin,t_end,duration_s");
+  std::size_t events = 0;
+  while (std::getline(s, line)) ++events;
+  const Recording rec = readRecordingCsv(kSamples / "control_contact.csv");
+  EXPECT_GE(events, std::stoul(*rec.meta("contacts")));
+  EXPECT_TRUE(fs::exists(dir_ / "flags.csv"));
+}
+
+TEST_F(CliTest, DetectWithoutADetectorSourceExplainsWhatIsMissing) {
+  const CliRun r = cep("detect --recording " + (kSamples / "control_contact.csv").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--free-air"), std::string::npos) << r.err;
+}
+
+TEST_F(CliTest, DemoRunsEndToEndAndInspectReadsItsModel) {
+  const fs::path out = dir_ / "demo";
+  const CliRun r = cep("demo --samples " + kSamples.string() + " --out " + out.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("all: instance accuracy"), std::string::npos) << r.out;
+  ASSERT_TRUE(fs::exists(out / "model.cepmodel"));
+  const CliRun i = cep("inspect --model " + (out / "model.cepmodel").string());
+  ASSERT_EQ(i.exit_code, 0) << i.err;
+  EXPECT_NE(i.out.find("method           tbm"), std::string::npos) << i.out;
+  EXPECT_NE(i.out.find("features         184"), std::string::npos) << i.out;
+
+  // A flipped byte is caught by the checksum, with a clear message and no crash.
+  std::string bytes = slurp(out / "model.cepmodel");
+  bytes[bytes.size() / 2] ^= 0x04;
+  std::ofstream(out / "bad.cepmodel", std::ios::binary) << bytes;
+  const CliRun bad = cep("inspect --model " + (out / "bad.cepmodel").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("checksum mismatch"), std::string::npos) << bad.err;
+}
+
+TEST_F(CliTest, UnknownOptionIsAUsageError) {
+  const CliRun r = cep("features --recording x.csv --bogus");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_FALSE(r.err.empty());
+}
+
+}  // namespace
+}  // namespace cep
