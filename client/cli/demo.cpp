@@ -76,8 +76,10 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
   out << "CEP demo: the core pipeline on " << o.samples.string() << "\n\n";
   std::vector<Sample> samples = loadSamples(o.samples);
   std::vector<const Recording*> free_air, train, test;
+  std::map<const Recording*, std::string> names;
   for (const auto& s : samples) {
     const auto cls = recordingClass(s.recording);
+    names[&s.recording] = std::filesystem::path(s.name).stem().string();
     out << "  " << std::left << std::setw(28) << s.name << std::setw(16) << s.recording.meta("kind").value_or("?")
         << std::setw(6) << (s.test ? "test" : "train") << s.recording.frames.size() << " samples\n";
     if (s.test) {
@@ -172,7 +174,7 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
     ContactEventPipeline pipeline(model);
     std::vector<ContactClass> verdicts;
     std::vector<Reaction> reactions;
-    const std::string name = r->meta("task").value_or("recording") + "_" + r->meta("kind").value_or("");
+    const std::string& name = names.at(r);
     std::ofstream log(o.out / ("replay_" + name + ".csv"));
     log << "t,detected,verdict,p_none,p_task,p_control,p_collision,reaction,label\n";
     std::string line;
