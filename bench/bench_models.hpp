@@ -2,6 +2,8 @@
 /// @file
 /// Models shared by the benchmarks, built once per process.
 
+#include <map>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -13,17 +15,17 @@ namespace cep::bench {
 inline constexpr std::size_t kBenchFeatures = 184;
 inline constexpr int kBenchClasses = 4;
 
-/// The benchmark SVM: a 4-class RBF C-SVC with probabilities over 184 features and more
-/// than 1 000 support vectors (heavily overlapping classes and a small C, so most of the
-/// 2 000 training points become support vectors) — a worst-case-sized model.
+/// The benchmark SVM: a 4-class RBF C-SVC with probabilities over 184 features, trained on
+/// heavily overlapping classes (uniform [0,1]^184 with a small class-dependent shift) with a
+/// small C, so (nearly) every training row becomes a support vector — a worst-case-sized model.
 struct SvmBenchModel {
   SvmModel model;
   FastSvmPredictor fast;
   std::vector<std::vector<double>> inputs;  ///< 64 random inputs in [0, 1]^184
 };
 
-inline SvmBenchModel makeSvmBenchModel() {
-  constexpr std::size_t kTrainingRows = 2000;
+inline SvmBenchModel makeSvmBenchModel(std::size_t rows) {
+  const std::size_t kTrainingRows = rows;
   std::mt19937 rng(2024);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   FeatureMatrix x(kTrainingRows, kBenchFeatures);
@@ -46,10 +48,13 @@ inline SvmBenchModel makeSvmBenchModel() {
   return SvmBenchModel{std::move(model), std::move(fast), std::move(inputs)};
 }
 
-/// The process-wide benchmark SVM (trained on first use, a few seconds).
-inline const SvmBenchModel& svmBenchModel() {
-  static const SvmBenchModel m = makeSvmBenchModel();
-  return m;
+/// The process-wide benchmark SVM trained on `rows` rows (1 000 rows -> about 1 000 support
+/// vectors), trained once per size on first use (a few seconds). Not thread-safe.
+inline const SvmBenchModel& svmBenchModel(std::size_t rows = 1000) {
+  static std::map<std::size_t, std::unique_ptr<SvmBenchModel>> models;
+  auto& m = models[rows];
+  if (!m) m = std::make_unique<SvmBenchModel>(makeSvmBenchModel(rows));
+  return *m;
 }
 
 }  // namespace cep::bench

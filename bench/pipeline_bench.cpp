@@ -25,9 +25,9 @@ const Recording& longContact() {
 
 /// Worst case of acceptance item 4, composed by hand: every frame goes through the feature
 /// extractor (184 features, N = 85), the TBM detector and the fast SVM of the benchmark model
-/// (> 1 000 support vectors), whatever the detector says.
+/// (arg: its training rows, about its number of support vectors), whatever the detector says.
 void BM_CoreFrameWorstCase(benchmark::State& state) {
-  const SvmBenchModel& m = svmBenchModel();
+  const SvmBenchModel& m = svmBenchModel(static_cast<std::size_t>(state.range(0)));
   const Recording& rec = longContact();
   FeatureConfig cfg;
   FeatureExtractor fx(cfg);
@@ -55,7 +55,7 @@ void BM_CoreFrameWorstCase(benchmark::State& state) {
   state.counters["support_vectors"] = static_cast<double>(m.fast.supportVectorCount());
   state.counters["flagged_share"] = static_cast<double>(flagged) / static_cast<double>(state.iterations());
 }
-BENCHMARK(BM_CoreFrameWorstCase)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CoreFrameWorstCase)->Arg(1000)->Arg(2000)->ArgName("rows")->Unit(benchmark::kMicrosecond);
 
 /// The product path: ContactEventPipeline::process with a model trained on synthetic data
 /// (its own SVM size), frames in contact (arg 1) or in free air (arg 0).
