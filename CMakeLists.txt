@@ -32,6 +32,11 @@ target_compile_options(cep_build_flags INTERFACE -Wall -Wextra -Wshadow -Wnon-vi
 if(CEP_WERROR)
   target_compile_options(cep_build_flags INTERFACE -Werror)
 endif()
+# GCC 12 reports false -Wrestrict positives inside libstdc++ for `"literal" + std::string`
+# at -O2 and above (GCC bug 105651, fixed in GCC 13).
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(cep_build_flags INTERFACE -Wno-restrict)
+endif()
 if(CEP_NATIVE)
   target_compile_options(cep_build_flags INTERFACE -march=native)
 endif()
