@@ -13,31 +13,13 @@
 #include "cep/core/distance_detector.hpp"
 #include "cep/core/recording.hpp"
 #include "cep/core/threshold_detector.hpp"
+#include "support/test_data.hpp"
 
 namespace {
 
-/// A free-air-like run at 500 Hz (local to this file so that the benchmark links only
-/// cep::core): smooth joint motion, noisy torques and wrench, pose consistent with q.
+/// A free-air-like run at 500 Hz (the synthetic recording of the tests).
 cep::Recording benchRecording(std::size_t count, std::uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> noise(0.0, 1.0);
-  cep::Recording rec;
-  rec.channels = cep::ChannelSet::all();
-  rec.frames.resize(count);
-  for (std::size_t i = 0; i < count; ++i) {
-    cep::Frame& f = rec.frames[i];
-    f.t = static_cast<double>(i) / 500.0;
-    for (std::size_t j = 0; j < cep::kJointCount; ++j) {
-      const double phase = static_cast<double>(j);
-      f.q[j] = 0.5 * std::sin(0.3 * (phase + 1.0) * f.t + phase);
-      f.tau_ext[j] = 0.3 * std::sin(1.1 * f.t + phase) + 0.05 * noise(rng);
-    }
-    for (std::size_t d = 0; d < cep::kWrenchDim; ++d) f.w[d] = (d < 3 ? 0.2 : 0.02) * noise(rng);
-    f.p = {0.5 + 0.1 * std::cos(f.q[0]), 0.1 * std::sin(f.q[0]), 0.6 + 0.05 * f.q[1]};
-    const double half = 0.5 * f.q[6];
-    f.o = {std::cos(half), 0.0, 0.0, std::sin(half)};
-  }
-  return rec;
+  return cep::test::syntheticRecording(static_cast<double>(count) / 500.0, 500.0, seed);
 }
 
 void BM_ThresholdDetectorFrame(benchmark::State& state) {

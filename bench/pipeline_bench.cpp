@@ -63,7 +63,7 @@ void BM_PipelineFrame(benchmark::State& state) {
   static const auto model = std::make_shared<const PipelineModel>(test::trainedTestArtifact(DetectionMethod::kTbm));
   static const Recording free_air = test::syntheticRecording(200.0, 500.0, 5);
   const Recording& rec = state.range(0) == 1 ? longContact() : free_air;
-  ContactEventPipeline p(model);
+  ContactEventPipeline p(model, ChannelSet::all());
   std::size_t i = 0, classified = 0;
   for (auto _ : state) {
     if (i == rec.frames.size()) {

@@ -1,5 +1,7 @@
 #include "commands.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <fstream>
@@ -42,6 +44,7 @@ std::vector<double> readSeries(const std::filesystem::path& path) {
   std::size_t line_no = 0;
   while (std::getline(in, line)) {
     ++line_no;
+    if (line_no == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // UTF-8 byte-order mark
     const std::string cell = trim(line);
     if (cell.empty()) {
       if (in.peek() == std::char_traits<char>::eof()) break;
@@ -53,7 +56,9 @@ std::vector<double> readSeries(const std::filesystem::path& path) {
     double v = 0.0;
     auto [ptr, ec] = std::from_chars(cell.data(), cell.data() + cell.size(), v);
     if (ec != std::errc() || ptr != cell.data() + cell.size()) {
-      if (line_no == 1 && d.empty()) continue;  // header
+      // Only a first line with a name in it is a header; anything else is a malformed number.
+      const bool named = std::any_of(cell.begin(), cell.end(), [](unsigned char c) { return std::isalpha(c); });
+      if (line_no == 1 && named) continue;
       throw RecordingError(path.string(), line_no, "'" + cell + "' is not a number");
     }
     if (!std::isfinite(v)) throw RecordingError(path.string(), line_no, "value is NaN or infinite");

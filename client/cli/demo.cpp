@@ -110,7 +110,7 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
   TrainingSet set;
   for (std::size_t i = 0; i < train.size(); ++i) {
     const Recording& r = *train[i];
-    const FeatureMatrix x = extractFeatures(r, cfg);
+    const FeatureMatrix x = extractFeatures(r, cfg, channels);
     const auto events = tbm.detect(r, merge_gap);
     appendEventWindows(set, r, x, cfg.window - 1, events, recordingClass(r), 2, i);
   }
@@ -171,7 +171,7 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
   std::vector<double> frame_us;
   for (const Recording* r : test) {
     if (r->labels.empty() && r->events.empty()) continue;
-    ContactEventPipeline pipeline(model);
+    ContactEventPipeline pipeline(model, r->channels);
     std::vector<ContactClass> verdicts;
     std::vector<Reaction> reactions;
     const std::string& name = names.at(r);

@@ -42,7 +42,7 @@ ContactClass ContactTypeClassifier::classify(std::span<const double> features, W
 PipelineModel::PipelineModel(ModelArtifact artifact)
     : artifact_((artifact.validate(), std::move(artifact))), classifier_(artifact_.normalizer, artifact_.svm) {}
 
-ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> model,
+ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> model, const ChannelSet& stream,
                                            const ReactionPolicyConfig& policy,
                                            std::shared_ptr<const Recording> reference)
     : model_(model ? std::move(model) : throw InvalidArgument("pipeline: model is null")),
@@ -51,6 +51,9 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
       workspace_(model_->classifier().makeWorkspace()),
       policy_(policy) {
   const ModelArtifact& a = model_->artifact();
+  if (!stream.covers(a.channels)) {
+    throw InvalidArgument("pipeline: the stream lacks channels the model needs: " + stream.missing(a.channels));
+  }
   if (a.dbm) {
     if (!reference_) {
       throw InvalidArgument(std::string("pipeline: a ") + std::string(toString(a.method)) +
@@ -82,6 +85,7 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
     throw InvalidArgument("pipeline: frame time " + std::to_string(frame.t) + " s does not increase (previous " +
                           std::to_string(last_t_) + " s)");
   }
+  // Everything that can reject the frame has been checked: from here on the state changes.
   if (!started_) {
     started_ = true;
     t0_ = frame.t;
@@ -102,7 +106,7 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
     // Same trajectory time in the reference run; its last frame is held past its end.
     const double idx = std::round((frame.t - t0_) * reference_rate_hz_);
     const std::size_t last = reference_->frames.size() - 1;
-    const std::size_t i = idx <= 0.0 ? 0 : std::min(last, static_cast<std::size_t>(idx));
+    const std::size_t i = idx <= 0.0 ? 0 : (idx >= static_cast<double>(last) ? last : static_cast<std::size_t>(idx));
     s.distance = a.dbm->distance(frame, reference_->frames[i]);
     dbm_flag = s.distance > a.dbm->threshold();
   }
@@ -113,10 +117,13 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   if (run_classifier && s.window_ready) {
     s.verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
     s.classified = true;
-  } else if (a.method == DetectionMethod::kHybrid && tbm_flag) {
+  } else if (a.method == DetectionMethod::kHybrid && tbm_flag && !dbm_flag) {
     s.verdict = ContactClass::kTaskContact;  // a deviation the reference run explains: part of the task
   }
-  s.command = policy_.update(frame.t, s.verdict, frame.tau_ext);
+  // Joints the model does not use may hold anything; the relief direction ignores them.
+  std::array<double, kJointCount> tau{};
+  for (std::size_t j = 0; j < kJointCount; ++j) tau[j] = a.channels.tau[j] ? frame.tau_ext[j] : 0.0;
+  s.command = policy_.update(frame.t, s.verdict, tau);
   return s;
 }
 

@@ -55,6 +55,15 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
   if (r.labels.empty() && r.events.empty()) {
     throw InvalidArgument("evaluate: the recording has no ground truth (label or event column)");
   }
+  auto checkSize = [n](std::size_t size, const char* what) {
+    if (size != 0 && size != n) {
+      throw InvalidArgument(std::string("evaluate: the recording's ") + what + " column has " + std::to_string(size) +
+                            " values for " + std::to_string(n) + " frames");
+    }
+  };
+  checkSize(r.labels.size(), "label");
+  checkSize(r.events.size(), "event");
+  checkSize(r.contact_force.size(), "contact_force");
   Evaluation ev;
   for (std::size_t i = 0; i < r.labels.size(); ++i) {
     if (!r.labels[i]) continue;
@@ -106,9 +115,11 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
       if (e.truth != ContactClass::kCollision && !e.latency_s && verdicts[s] == e.truth && s >= onset) {
         e.latency_s = r.frames[s].t - r.frames[onset].t;
       }
-      if (!r.labels.empty() && r.labels[s]) {
+      // Without a label column every event sample counts, with the event's class.
+      if (r.labels.empty() || r.labels[s]) {
+        const ContactClass truth_s = r.labels.empty() ? e.truth : *r.labels[s];
         ++labelled;
-        right += verdicts[s] == *r.labels[s] ? 1 : 0;
+        right += verdicts[s] == truth_s ? 1 : 0;
       }
       if (e.truth == ContactClass::kCollision) in_collision[s] = true;
     }

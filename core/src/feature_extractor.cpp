@@ -527,9 +527,17 @@ void FeatureExtractor::computeWindowFeatures() {
 }
 
 FeatureMatrix extractFeatures(const Recording& recording, const FeatureConfig& config, std::size_t* first_index) {
-  FeatureExtractor extractor(config, recording.channels);
+  FeatureMatrix m = extractFeatures(recording, config, recording.channels);
+  if (first_index != nullptr) *first_index = config.window - 1;
+  return m;
+}
+
+FeatureMatrix extractFeatures(const Recording& recording, const FeatureConfig& config, const ChannelSet& channels) {
+  if (!recording.channels.covers(channels)) {
+    throw InvalidArgument("extractFeatures: the recording lacks channels " + recording.channels.missing(channels));
+  }
+  FeatureExtractor extractor(config, channels);
   const std::size_t n = config.window;
-  if (first_index != nullptr) *first_index = n - 1;
   const std::size_t rows = recording.frames.size() >= n ? recording.frames.size() - n + 1 : 0;
   FeatureMatrix matrix(rows, extractor.featureCount());
   if (rows == 0) return matrix;

@@ -173,7 +173,7 @@ FeatureConfig featureConfigFromJson(const json& j, const std::string& source) {
   return f;
 }
 
-SvmModelData svmFromJson(const json& j, const std::string& source) {
+SvmModelData svmFromJson(const json& j, std::size_t expected_features, const std::string& source) {
   const std::string p = "/svm";
   SvmModelData d;
   d.nr_class = getInt(j, "nr_class", p, source);
@@ -181,6 +181,10 @@ SvmModelData svmFromJson(const json& j, const std::string& source) {
   d.label = getInts(j, "label", p, source);
   d.n_sv = getInts(j, "n_sv", p, source);
   const std::size_t n_features = getSize(j, "n_features", p, source);
+  if (n_features != expected_features) {
+    fail(source, p + "/n_features is " + std::to_string(n_features) + ", the model has " +
+                     std::to_string(expected_features) + " feature names");
+  }
   const json& sv = field(j, "support_vectors", p, source);
   if (!sv.is_array()) fail(source, p + "/support_vectors is not an array");
   d.support_vectors = FeatureMatrix(sv.size(), n_features);
@@ -411,7 +415,7 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
     fail(source, "detector: " + reason(e));
   }
   a.merge_gap = getSize(j, "merge_gap", "", source);
-  a.svm = svmFromJson(field(j, "svm", "", source), source);
+  a.svm = svmFromJson(field(j, "svm", "", source), a.feature_names.size(), source);
   const json& info = field(j, "info", "", source);
   if (!info.is_array()) fail(source, "/info is not an array");
   for (std::size_t i = 0; i < info.size(); ++i) {

@@ -139,6 +139,10 @@ TEST_F(CliTest, ChangepointsRejectsBadSeries) {
   CliRun r = cep("changepoints --series " + series.string() + " --count 1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("d.csv:3"), std::string::npos) << r.err;
+  std::ofstream(series, std::ios::trunc) << "1.2.3\n2\n3\n";  // a malformed first value is not a header
+  r = cep("changepoints --series " + series.string() + " --count 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("d.csv:1"), std::string::npos) << r.err;
   std::ofstream(series, std::ios::trunc) << "1\n2\n3\n";
   r = cep("changepoints --series " + series.string() + " --count 1");  // too short for min length 10
   EXPECT_EQ(r.exit_code, 2);

@@ -15,6 +15,8 @@
 namespace cep {
 namespace {
 
+const ChannelSet kFullRobot = ChannelSet::all();
+
 const test::SyntheticTask& task() {
   static const test::SyntheticTask t = test::syntheticTask(7);
   return t;
@@ -47,7 +49,7 @@ Replay replay(ContactEventPipeline& p, const Recording& r) {
 }
 
 TEST(ContactEventPipeline, FreeAirGivesNoneAndNoStop) {
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   const Replay r = replay(p, task().free_air);
   for (const auto& s : r.steps) {
     EXPECT_FALSE(s.detected) << "t = " << s.t;
@@ -57,7 +59,7 @@ TEST(ContactEventPipeline, FreeAirGivesNoneAndNoStop) {
 }
 
 TEST(ContactEventPipeline, CollisionIsDetectedAndStopsTheRobot) {
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   const Replay r = replay(p, task().collision);
   const Evaluation ev = evaluate(task().collision, r.verdicts, r.reactions);
   ASSERT_FALSE(ev.events.empty());
@@ -73,7 +75,7 @@ TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
   const Recording& rec = task().control;
   const FeatureMatrix x = extractFeatures(rec, a.features);
   const SvmModel libsvm = SvmModel::fromData(a.svm);
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   std::size_t classified = 0;
   std::vector<double> prob(a.svm.label.size());
   for (std::size_t i = 0; i < rec.frames.size(); ++i) {
@@ -93,7 +95,7 @@ TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
 }
 
 TEST(ContactEventPipeline, ProcessAllocatesNothingPerFrame) {
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   const auto& frames = task().collision.frames;
   for (std::size_t i = 0; i < 100; ++i) p.process(frames[i]);
   std::size_t classified = 0;
@@ -104,7 +106,7 @@ TEST(ContactEventPipeline, ProcessAllocatesNothingPerFrame) {
 }
 
 TEST(ContactEventPipeline, RejectsBadFrameAndKeepsItsState) {
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   const auto& frames = task().free_air.frames;
   for (std::size_t i = 0; i < 10; ++i) p.process(frames[i]);
   Frame bad = frames[10];
@@ -121,25 +123,61 @@ TEST(ContactEventPipeline, RejectsBadFrameAndKeepsItsState) {
 }
 
 TEST(ContactEventPipeline, StreamLackingAModelChannelIsRejected) {
-  ContactEventPipeline p(tbmModel());
-  Frame f = task().free_air.frames[0];
-  f.w[2] = std::numeric_limits<double>::infinity();
-  EXPECT_THROW(p.process(f), InvalidArgument);
+  ChannelSet no_wrist = ChannelSet::all();
+  no_wrist.wrench.reset();
+  try {
+    ContactEventPipeline p(tbmModel(), no_wrist);
+    FAIL() << "a stream without the wrist sensor was accepted by a model that needs it";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("fx,fy,fz,mx,my,mz"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ContactEventPipeline, NonFiniteValueInAChannelTheModelDoesNotUseIsIgnored) {
+  // A 6-joint model must not trip over whatever the 7th joint's slots hold.
+  ChannelSet six = ChannelSet::all();
+  six.tau[6] = false;
+  six.joint[6] = false;
+  auto model = std::make_shared<const PipelineModel>(test::trainedTestArtifact(DetectionMethod::kTbm, 7, six));
+  EXPECT_EQ(model->artifact().feature_names.size(), 184u - 12u - 1u - 1u);  // no tau7 block, snd_tau7, work_j7
+  ContactEventPipeline p(model, kFullRobot);
+  for (const Frame& frame : task().collision.frames) {
+    Frame f = frame;
+    f.tau_ext[6] = std::numeric_limits<double>::quiet_NaN();
+    f.q[6] = std::numeric_limits<double>::infinity();
+    const auto& s = p.process(f);
+    for (double d : s.command.retract_direction) EXPECT_TRUE(std::isfinite(d));
+  }
+  Frame bad = task().free_air.frames[0];
+  bad.t = 1e6;
+  bad.tau_ext[5] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(p.process(bad), InvalidArgument);  // a used channel is still checked
+}
+
+TEST(ContactEventPipeline, HugeTimeStampsAreHandledWithoutOverflow) {
+  auto ref = std::make_shared<const Recording>(task().free_air);
+  ContactEventPipeline p(dbmModel(), kFullRobot, {}, ref);
+  Frame f = ref->frames[0];
+  f.t = 0.0;
+  p.process(f);
+  f.t = 1e300;  // far past the reference's end: its last frame is held
+  const auto& s = p.process(f);
+  EXPECT_TRUE(std::isfinite(s.distance));
 }
 
 TEST(ContactEventPipeline, DbmNeedsAMatchingReference) {
-  EXPECT_THROW(ContactEventPipeline{dbmModel()}, InvalidArgument);
+  EXPECT_THROW((ContactEventPipeline{dbmModel(), kFullRobot}), InvalidArgument);
   auto empty = std::make_shared<const Recording>();
-  EXPECT_THROW((ContactEventPipeline{dbmModel(), {}, empty}), InvalidArgument);
+  EXPECT_THROW((ContactEventPipeline{dbmModel(), kFullRobot, {}, empty}), InvalidArgument);
   Recording other_rate = task().free_air;
   other_rate.setMeta("sample_rate_hz", "1000");
-  EXPECT_THROW((ContactEventPipeline{dbmModel(), {}, std::make_shared<const Recording>(other_rate)}), InvalidArgument);
-  EXPECT_THROW(ContactEventPipeline{nullptr}, InvalidArgument);
+  EXPECT_THROW((ContactEventPipeline{dbmModel(), kFullRobot, {}, std::make_shared<const Recording>(other_rate)}), InvalidArgument);
+  EXPECT_THROW((ContactEventPipeline{nullptr, kFullRobot}), InvalidArgument);
 }
 
 TEST(ContactEventPipeline, DbmReplayOfTheReferenceHasZeroDistance) {
   auto ref = std::make_shared<const Recording>(task().free_air);
-  ContactEventPipeline p(dbmModel(), {}, ref);
+  ContactEventPipeline p(dbmModel(), kFullRobot, {}, ref);
   for (const Frame& f : ref->frames) {
     const auto& s = p.process(f);
     EXPECT_EQ(s.distance, 0.0);
@@ -149,7 +187,7 @@ TEST(ContactEventPipeline, DbmReplayOfTheReferenceHasZeroDistance) {
 
 TEST(ContactEventPipeline, DbmFlagsContactsAgainstTheReference) {
   auto ref = std::make_shared<const Recording>(task().free_air);
-  ContactEventPipeline p(dbmModel(), {}, ref);
+  ContactEventPipeline p(dbmModel(), kFullRobot, {}, ref);
   const Replay r = replay(p, task().control);
   std::size_t flagged_in_contact = 0, flagged_outside = 0;
   for (std::size_t i = 0; i < r.steps.size(); ++i) {
@@ -166,7 +204,7 @@ TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {
   a.tbm = ThresholdDetector::fit(std::vector<Recording>{task().free_air}, 8.0);
   a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), 1e300);  // DBM never fires
   auto model = std::make_shared<const PipelineModel>(a);
-  ContactEventPipeline p(model, {}, std::make_shared<const Recording>(task().free_air));
+  ContactEventPipeline p(model, kFullRobot, {}, std::make_shared<const Recording>(task().free_air));
   std::size_t task_verdicts = 0;
   for (const Frame& f : task().task.frames) {
     const auto& s = p.process(f);
@@ -180,7 +218,7 @@ TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {
 }
 
 TEST(ContactEventPipeline, ResetForgetsTheStream) {
-  ContactEventPipeline p(tbmModel());
+  ContactEventPipeline p(tbmModel(), kFullRobot);
   const auto& frames = task().collision.frames;
   for (const Frame& f : frames) p.process(f);
   ASSERT_EQ(p.policyState(), PolicyState::kStopped);

@@ -92,6 +92,35 @@ TEST(Evaluation, StopOutsideACollisionIsAFalseStop) {
   EXPECT_EQ(evaluate(r, v, re).false_stops, 2u);
 }
 
+TEST(Evaluation, EventsWithoutLabelsAreScoredAgainstTheRecordingKind) {
+  Recording r = groundTruth();
+  r.labels.clear();
+  r.setMeta("kind", "control_contact");
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  for (std::size_t i = 10; i < 30; ++i) v[i] = ContactClass::kControlContact;
+  const Evaluation ev = evaluate(r, v, re);
+  ASSERT_EQ(ev.events.size(), 2u);
+  EXPECT_TRUE(ev.events[0].correct);
+  EXPECT_DOUBLE_EQ(ev.events[0].labelled_accuracy, 1.0);
+  EXPECT_FALSE(ev.events[1].correct);  // second event (also control by kind) was missed
+  EXPECT_EQ(ev.labelled_samples, 0u);  // no instance labels at all
+}
+
+TEST(Evaluation, RejectsGroundTruthOfTheWrongLength) {
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  Recording r = groundTruth();
+  r.events.resize(150, 1);
+  EXPECT_THROW(evaluate(r, v, re), InvalidArgument);
+  r = groundTruth();
+  r.labels.resize(50);
+  EXPECT_THROW(evaluate(r, v, re), InvalidArgument);
+  r = groundTruth();
+  r.contact_force.resize(99);
+  EXPECT_THROW(evaluate(r, v, re), InvalidArgument);
+}
+
 TEST(Evaluation, RejectsMismatchedSizesAndMissingGroundTruth) {
   const Recording r = groundTruth();
   std::vector<ContactClass> v(99, ContactClass::kNone);

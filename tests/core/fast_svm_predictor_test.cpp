@@ -13,37 +13,13 @@
 #include <vector>
 
 #include "support/alloc_counter.hpp"
+#include "support/svm_data.hpp"
 
 namespace cep {
 namespace {
 
-struct Dataset {
-  FeatureMatrix x;
-  std::vector<int> y;
-};
-
-// Gaussian blobs around centres drawn in offset + [0, separation]^dim, rows interleaved by class.
-Dataset blobs(const std::vector<int>& labels, std::size_t per_class, std::size_t dim, double separation,
-              double spread, unsigned seed, double offset = 0.0) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> centre(offset, offset + separation);
-  std::normal_distribution<double> noise(0.0, spread);
-  std::vector<std::vector<double>> centres(labels.size(), std::vector<double>(dim));
-  for (auto& c : centres) {
-    for (double& v : c) v = centre(rng);
-  }
-  Dataset d;
-  d.x = FeatureMatrix(0, dim);
-  std::vector<double> row(dim);
-  for (std::size_t i = 0; i < per_class; ++i) {
-    for (std::size_t c = 0; c < labels.size(); ++c) {
-      for (std::size_t j = 0; j < dim; ++j) row[j] = centres[c][j] + noise(rng);
-      d.x.appendRow(row);
-      d.y.push_back(labels[c]);
-    }
-  }
-  return d;
-}
+using test::Dataset;
+using test::blobs;
 
 SvmModel trainModel(const Dataset& d, double c, double gamma) {
   SvmParams p;

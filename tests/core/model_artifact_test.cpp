@@ -138,6 +138,8 @@ TEST(ModelArtifact, RejectsInconsistentContent) {
   expectModelError(editedJson([](json& j) { j.erase("tbm"); }), "needs a threshold detector");
   expectModelError(editedJson([](json& j) { j["svm"]["prob_a"] = json::array(); }), "not a probability model");
   expectModelError(editedJson([](json& j) { j["features"]["window"] = 2; }), "/features");
+  // A huge declared size is refused before anything is allocated for it.
+  expectModelError(editedJson([](json& j) { j["svm"]["n_features"] = 1ull << 60; }), "/svm/n_features");
 }
 
 TEST(ModelArtifact, DbmModelMustNotPredictTaskContact) {

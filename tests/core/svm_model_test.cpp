@@ -1,4 +1,5 @@
 #include "cep/core/svm_model.hpp"
+#include "support/svm_data.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,34 +13,8 @@
 namespace cep {
 namespace {
 
-struct Dataset {
-  FeatureMatrix x;
-  std::vector<int> y;
-};
-
-// Gaussian blobs, one per label, centres drawn in [0, separation]^dim; rows interleaved by class
-// so the first occurrence order of the labels is `labels`.
-Dataset blobs(const std::vector<int>& labels, std::size_t per_class, std::size_t dim, double separation,
-              double spread, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> centre(0.0, separation);
-  std::normal_distribution<double> noise(0.0, spread);
-  std::vector<std::vector<double>> centres(labels.size(), std::vector<double>(dim));
-  for (auto& c : centres) {
-    for (double& v : c) v = centre(rng);
-  }
-  Dataset d;
-  d.x = FeatureMatrix(0, dim);
-  std::vector<double> row(dim);
-  for (std::size_t i = 0; i < per_class; ++i) {
-    for (std::size_t c = 0; c < labels.size(); ++c) {
-      for (std::size_t j = 0; j < dim; ++j) row[j] = centres[c][j] + noise(rng);
-      d.x.appendRow(row);
-      d.y.push_back(labels[c]);
-    }
-  }
-  return d;
-}
+using test::Dataset;
+using test::blobs;
 
 SvmParams params(double c, double gamma) {
   SvmParams p;

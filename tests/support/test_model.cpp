@@ -29,11 +29,11 @@ SyntheticTask syntheticTask(std::uint32_t seed, double duration_s, double rate_h
   return t;
 }
 
-ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed) {
-  const SyntheticTask task = syntheticTask(seed);
+ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed, const ChannelSet& channels) {
+  SyntheticTask task = syntheticTask(seed);
+  for (Recording* r : {&task.free_air, &task.task, &task.control, &task.collision}) r->channels = channels;
   FeatureConfig cfg;
   cfg.sample_rate_hz = 500.0;
-  const ChannelSet channels = ChannelSet::all();
   ModelArtifact a;
   a.method = method;
   a.features = cfg;

@@ -19,7 +19,9 @@ struct SyntheticTask {
 };
 SyntheticTask syntheticTask(std::uint32_t seed, double duration_s = 8.0, double rate_hz = 500.0);
 
-/// A TBM (4 classes) or DBM (3 classes) artifact trained on syntheticTask(seed) recordings.
-ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed = 7);
+/// A TBM (4 classes) or DBM (3 classes) artifact trained on syntheticTask(seed) recordings,
+/// restricted to `channels` (e.g. a 6-joint arm or a robot without wrist sensor).
+ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed = 7,
+                                  const ChannelSet& channels = ChannelSet::all());
 
 }  // namespace cep::test

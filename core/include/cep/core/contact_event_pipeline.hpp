@@ -76,11 +76,13 @@ struct PipelineStep {
 /// One robot stream's pipeline. Not thread-safe; one per stream.
 class ContactEventPipeline {
  public:
-  /// `reference` is the task's free-air run, required for DBM and HYBRID models (aligned by
-  /// time since the stream's first frame). Throws InvalidArgument if it is missing, lacks a
-  /// channel the model needs, or has a different sample rate than the model.
-  ContactEventPipeline(std::shared_ptr<const PipelineModel> model, const ReactionPolicyConfig& policy = {},
-                       std::shared_ptr<const Recording> reference = nullptr);
+  /// `stream` is the channel set the robot stream provides; a stream lacking a channel the
+  /// model needs is rejected (SPEC §2). `reference` is the task's free-air run, required for
+  /// DBM and HYBRID models (aligned by time since the stream's first frame). Throws
+  /// InvalidArgument (naming the missing columns) if the stream or the reference lacks a
+  /// channel, the reference is missing or empty, or its sample rate differs from the model's.
+  ContactEventPipeline(std::shared_ptr<const PipelineModel> model, const ChannelSet& stream,
+                       const ReactionPolicyConfig& policy = {}, std::shared_ptr<const Recording> reference = nullptr);
 
   /// Processes one frame. Throws InvalidArgument (naming the field) for a NaN/infinite
   /// value in a channel the model needs, or a time that does not increase; the pipeline's

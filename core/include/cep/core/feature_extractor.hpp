@@ -119,4 +119,8 @@ class FeatureExtractor {
 FeatureMatrix extractFeatures(const Recording& recording, const FeatureConfig& config,
                               std::size_t* first_index = nullptr);
 
+/// As above, with the features of `channels` (e.g. a model's) instead of the recording's own.
+/// Throws InvalidArgument if the recording lacks one of `channels` (naming the columns).
+FeatureMatrix extractFeatures(const Recording& recording, const FeatureConfig& config, const ChannelSet& channels);
+
 }  // namespace cep
