@@ -55,8 +55,10 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 find_package(LibSvm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(mujoco 2.2 REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(sim)
 add_subdirectory(client)
 
 if(CEP_BUILD_TESTS)

@@ -41,3 +41,20 @@ target_compile_definitions(cep_cli_tests PRIVATE
   CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_cli_tests cep)
 gtest_discover_tests(cep_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# Tests of the MuJoCo twin (cep::sim), one file per source file.
+add_executable(cep_sim_tests
+  sim/scenario_test.cpp
+  sim/trajectory_test.cpp
+  sim/mjcf_builder_test.cpp
+  sim/controller_test.cpp
+  sim/sensing_test.cpp
+  sim/twin_test.cpp
+  sim/recording_plot_test.cpp
+)
+target_include_directories(cep_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core GTest::gtest GTest::gtest_main mujoco::mujoco
+  nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_sim_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_sim_tests cep-sim)
+gtest_discover_tests(cep_sim_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

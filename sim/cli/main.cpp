@@ -1,0 +1,79 @@
+// cep-sim — run twin scenarios and write their recordings.
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <string>
+
+#include "cep/core/error.hpp"
+#include "cep/core/recording_csv.hpp"
+#include "cep/sim/recording_plot.hpp"
+#include "cep/sim/scenario.hpp"
+#include "cep/sim/twin.hpp"
+
+namespace {
+
+// `cep-sim run`: simulates the scenario open loop and writes the recording; one summary line.
+int runCommand(const std::string& scenario_path, const std::string& out) {
+  const cep::sim::Scenario scenario = cep::sim::loadScenario(scenario_path);
+  const auto start = std::chrono::steady_clock::now();
+  const cep::Recording rec = cep::sim::runScenario(scenario);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  cep::writeRecordingCsv(rec, std::filesystem::path(out));
+  const double peak =
+      rec.contact_force.empty() ? 0.0 : *std::max_element(rec.contact_force.begin(), rec.contact_force.end());
+  std::cout << out << ": " << rec.frames.size() << " frames, " << rec.meta("contacts").value_or("0")
+            << " contact events, peak contact force " << peak << " N, " << rec.frames.back().t << " s simulated in "
+            << wall << " s\n";
+  return 0;
+}
+
+// `cep-sim plot`: a recording as an SVG picture (tau_ext, wrench, labels over time).
+int plotCommand(const std::string& recording_path, const std::string& out, double width) {
+  const cep::Recording rec = cep::readRecordingCsv(recording_path);
+  cep::sim::PlotOptions options;
+  options.width_px = width;
+  const std::string svg = cep::sim::plotRecordingSvg(rec, options);
+  std::ofstream file(out, std::ios::trunc);
+  if (!file) throw cep::Error("cannot write " + out);
+  file << svg;
+  if (!file) throw cep::Error("write failed for " + out);
+  std::cout << out << ": plot of " << rec.frames.size() << " frames\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cep-sim — the MuJoCo twin of a 7-DoF cobot: run scenarios and record them"};
+  app.require_subcommand(1);
+  std::string scenario_path, out;
+  auto* run = app.add_subcommand("run", "Run a scenario open loop and write its recording CSV (SPEC §3)");
+  run->add_option("scenario", scenario_path, "Scenario JSON (docs/scenarios.md)")->required()->check(CLI::ExistingFile);
+  run->add_option("--out", out, "Output recording CSV")->required();
+  std::string recording_path, plot_out;
+  double width = 1200.0;
+  auto* plot = app.add_subcommand("plot", "Draw a recording (tau_ext, wrench, labels over time) as SVG");
+  plot->add_option("recording", recording_path, "Recording CSV")->required()->check(CLI::ExistingFile);
+  plot->add_option("--out", plot_out, "Output SVG file")->required();
+  plot->add_option("--width", width, "Width [px]")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "cep-sim: " << e.what() << "\n";
+    return 2;
+  }
+  try {
+    if (*run) return runCommand(scenario_path, out);
+    if (*plot) return plotCommand(recording_path, plot_out, width);
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}
