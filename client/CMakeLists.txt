@@ -3,5 +3,6 @@ add_executable(cep
   cli/main.cpp
   cli/commands.cpp
   cli/demo.cpp
+  cli/analysis.cpp
 )
-target_link_libraries(cep PRIVATE cep::core CLI11::CLI11 cep::build_flags)
+target_link_libraries(cep PRIVATE cep::core CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)

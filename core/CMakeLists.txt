@@ -19,6 +19,8 @@ add_library(cep_core STATIC
   src/training_set.cpp
   src/evaluation.cpp
   src/contact_event_pipeline.cpp
+  src/recording_stats.cpp
+  src/separability.cpp
 )
 add_library(cep::core ALIAS cep_core)
 target_include_directories(cep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

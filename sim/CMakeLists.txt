@@ -7,6 +7,7 @@ add_library(cep_sim STATIC
   src/sensing.cpp
   src/twin.cpp
   src/recording_plot.cpp
+  src/dataset.cpp
 )
 add_library(cep::sim ALIAS cep_sim)
 target_include_directories(cep_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -22,6 +22,8 @@ add_executable(cep_core_tests
   core/training_set_test.cpp
   core/evaluation_test.cpp
   core/contact_event_pipeline_test.cpp
+  core/recording_stats_test.cpp
+  core/separability_test.cpp
 )
 target_include_directories(cep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_core_tests PRIVATE cep::core GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
@@ -51,6 +53,7 @@ add_executable(cep_sim_tests
   sim/sensing_test.cpp
   sim/twin_test.cpp
   sim/recording_plot_test.cpp
+  sim/dataset_test.cpp
 )
 target_include_directories(cep_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core GTest::gtest GTest::gtest_main mujoco::mujoco

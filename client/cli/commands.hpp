@@ -55,4 +55,27 @@ struct DemoOptions {
 /// `cep demo`: the end-to-end demonstration on the bundled samples.
 int runDemo(const DemoOptions& o, std::ostream& out);
 
+struct SeparabilityCliOptions {
+  std::filesystem::path recordings;                 ///< folder: its manifest.json, else every *.csv
+  std::vector<std::string> class_pairs = {"task_contact,control_contact"};  ///< "a,b" per comparison
+  std::size_t top = 10;                             ///< rules listed per comparison
+  std::size_t merge_gap = 0;                        ///< [samples] bridge same-id event gaps shorter than this
+  std::optional<std::string> split;                 ///< only recordings of this split (manifest or metadata `split`)
+  std::optional<std::filesystem::path> out;         ///< also write the report as markdown here
+};
+/// `cep separability`: best single-threshold rules between two contact classes over the true
+/// contact events of a folder of recordings, in-sample and leave-one-recording-out (markdown on
+/// `out`, progress on `log`).
+int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ostream& log);
+
+struct StatsCliOptions {
+  std::filesystem::path recordings;                 ///< folder: its manifest.json, else every *.csv
+  std::optional<std::string> split;                 ///< only recordings of this split
+  std::size_t merge_gap = 0;                        ///< [samples] bridge same-id event gaps shorter than this
+  std::optional<std::filesystem::path> out;         ///< also write the tables as markdown here
+};
+/// `cep stats`: free-air residual levels and contact-event force statistics per class
+/// (markdown tables on `out`, progress on `log`).
+int runStats(const StatsCliOptions& o, std::ostream& out, std::ostream& log);
+
 }  // namespace cep::cli

@@ -59,6 +59,32 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   demo->add_option("--out", demo_opt.out, "Output folder")->capture_default_str();
 
+  SeparabilityCliOptions sep_opt;
+  std::vector<std::string> sep_classes;
+  std::string sep_split, sep_out;
+  auto* separability = app.add_subcommand(
+      "separability", "Best single-threshold rules between two contact classes over the true events of recordings");
+  separability->add_option("--recordings", sep_opt.recordings, "Folder: the files of its manifest.json, else every *.csv")
+      ->required();
+  separability->add_option("--classes", sep_classes, "Two classes 'a,b' (repeatable; default task_contact,control_contact)");
+  separability->add_option("--top", sep_opt.top, "Rules to list per comparison")->capture_default_str();
+  separability->add_option("--merge-gap", sep_opt.merge_gap,
+                           "Bridge gaps of event 0 shorter than this between runs of one event id [samples]")
+      ->capture_default_str();
+  separability->add_option("--split", sep_split, "Only recordings of this split (manifest field or metadata `split`)");
+  separability->add_option("--out", sep_out, "Also write the report as markdown here");
+
+  StatsCliOptions stats_opt;
+  std::string stats_split, stats_out;
+  auto* stats = app.add_subcommand("stats", "Free-air residuals and contact-event force statistics of recordings");
+  stats->add_option("--recordings", stats_opt.recordings, "Folder: the files of its manifest.json, else every *.csv")
+      ->required();
+  stats->add_option("--merge-gap", stats_opt.merge_gap,
+                    "Bridge gaps of event 0 shorter than this between runs of one event id [samples]")
+      ->capture_default_str();
+  stats->add_option("--split", stats_split, "Only recordings of this split (manifest field or metadata `split`)");
+  stats->add_option("--out", stats_out, "Also write the tables as markdown here");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (features->parsed()) return runFeatures(fo, std::cerr);
@@ -73,6 +99,17 @@ int main(int argc, char** argv) {
     }
     if (inspect->parsed()) return runInspect(inspect_model, std::cout);
     if (demo->parsed()) return runDemo(demo_opt, std::cout);
+    if (separability->parsed()) {
+      if (!sep_classes.empty()) sep_opt.class_pairs = sep_classes;
+      if (!sep_split.empty()) sep_opt.split = sep_split;
+      if (!sep_out.empty()) sep_opt.out = sep_out;
+      return runSeparability(sep_opt, std::cout, std::cerr);
+    }
+    if (stats->parsed()) {
+      if (!stats_split.empty()) stats_opt.split = stats_split;
+      if (!stats_out.empty()) stats_opt.out = stats_out;
+      return runStats(stats_opt, std::cout, std::cerr);
+    }
   } catch (const cep::Error& e) {
     std::cerr << e.what() << '\n';
     return 2;

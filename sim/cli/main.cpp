@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <exception>
 #include <fstream>
 #include <iostream>
@@ -10,6 +11,7 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
+#include "cep/sim/dataset.hpp"
 #include "cep/sim/recording_plot.hpp"
 #include "cep/sim/scenario.hpp"
 #include "cep/sim/twin.hpp"
@@ -45,6 +47,20 @@ int plotCommand(const std::string& recording_path, const std::string& out, doubl
   return 0;
 }
 
+// `cep-sim dataset`: generates the paper or painting dataset into a directory.
+int datasetCommand(const std::string& which, const std::string& out, std::uint64_t seed, unsigned threads) {
+  cep::sim::DatasetOptions options;
+  options.seed = seed;
+  options.threads = threads;
+  const auto kind = which == "paper" ? cep::sim::DatasetKind::kPaper : cep::sim::DatasetKind::kPainting;
+  const auto start = std::chrono::steady_clock::now();
+  const cep::sim::DatasetManifest m = cep::sim::buildDataset(kind, out, options, std::cout);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::cout << out << ": " << m.recordings.size() << " recordings of the " << m.name << " dataset and manifest.json in "
+            << wall << " s\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -60,6 +76,16 @@ int main(int argc, char** argv) {
   plot->add_option("recording", recording_path, "Recording CSV")->required()->check(CLI::ExistingFile);
   plot->add_option("--out", plot_out, "Output SVG file")->required();
   plot->add_option("--width", width, "Width [px]")->capture_default_str();
+  std::string dataset_kind, dataset_out;
+  std::uint64_t dataset_seed = cep::sim::DatasetOptions{}.seed;
+  unsigned dataset_threads = 0;
+  auto* dataset = app.add_subcommand("dataset", "Generate the paper (SPEC §8) or painting dataset with manifest.json");
+  dataset->add_option("kind", dataset_kind, "paper or painting")
+      ->required()
+      ->check(CLI::IsMember({"paper", "painting"}));
+  dataset->add_option("--out", dataset_out, "Output directory")->required();
+  dataset->add_option("--seed", dataset_seed, "Dataset seed")->capture_default_str();
+  dataset->add_option("--threads", dataset_threads, "Worker threads (0 = all cores)")->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -71,6 +97,7 @@ int main(int argc, char** argv) {
   try {
     if (*run) return runCommand(scenario_path, out);
     if (*plot) return plotCommand(recording_path, plot_out, width);
+    if (*dataset) return datasetCommand(dataset_kind, dataset_out, dataset_seed, dataset_threads);
   } catch (const std::exception& e) {
     std::cerr << e.what() << "\n";
     return 2;

@@ -191,6 +191,27 @@ TEST_F(CliTest, DemoRunsEndToEndAndInspectReadsItsModel) {
   EXPECT_NE(bad.err.find("checksum mismatch"), std::string::npos) << bad.err;
 }
 
+TEST_F(CliTest, SeparabilityReportsTheBestRuleAndTheHeldOutFigure) {
+  const fs::path report = dir_ / "sep.md";
+  const CliRun r = cep("separability --recordings " + kSamples.string() + " --out " + report.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("## task_contact (A) vs control_contact (B)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("leave-one-recording-out"), std::string::npos);
+  EXPECT_EQ(slurp(report), r.out);  // the markdown file holds the same report
+  const CliRun bad = cep("separability --recordings " + (dir_ / "absent").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("not a directory"), std::string::npos) << bad.err;
+}
+
+TEST_F(CliTest, StatsListsResidualsPerRecording) {
+  const CliRun r = cep("stats --recordings " + kSamples.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("| free_air_1.csv | free_air | 7000 |"), std::string::npos) << r.out;
+  const fs::path empty = dir_ / "empty";
+  fs::create_directories(empty);
+  EXPECT_EQ(cep("stats --recordings " + empty.string()).exit_code, 2);
+}
+
 TEST_F(CliTest, UnknownOptionIsAUsageError) {
   const CliRun r = cep("features --recording x.csv --bogus");
   EXPECT_NE(r.exit_code, 0);

@@ -1,0 +1,1003 @@
+#include "cep/sim/dataset.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <fstream>
+#include <map>
+#include <mutex>
+#include <numbers>
+#include <random>
+#include <set>
+#include <thread>
+#include <utility>
+
+#include "cep/core/error.hpp"
+#include "cep/core/recording_csv.hpp"
+#include "cep/sim/trajectory.hpp"
+#include "cep/sim/twin.hpp"
+
+namespace cep::sim {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+constexpr double kFlange = 0.078;     // joint 6 to flange [m]
+constexpr double kStylusLen = 0.12;   // default stylus length [m]
+constexpr double kRollerLen = 0.15;   // paint roller length [m]
+constexpr double kSpeedMargin = 0.8;  // fraction of the joint speed limit the planner aims at
+
+// ---------------------------------------------------------------------------------------------
+// Random numbers: a seeded generator with portable uniform draws.
+class Rng {
+ public:
+  explicit Rng(std::uint64_t seed) : g_(seed) {}
+  double uniform(double a, double b) { return a + (b - a) * (static_cast<double>(g_() >> 11) * 0x1.0p-53); }
+  double sign() { return (g_() & 1U) != 0 ? 1.0 : -1.0; }
+
+ private:
+  std::mt19937_64 g_;
+};
+
+std::uint64_t mix(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ULL;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
+  return x ^ (x >> 31);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Kinematics of the twin's arm (docs/scenarios.md joint conventions).
+using Mat3 = std::array<double, 9>;
+
+Mat3 mul(const Mat3& a, const Mat3& b) {
+  Mat3 c{};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k) c[3 * i + j] += a[3 * i + k] * b[3 * k + j];
+  return c;
+}
+Vec3 apply(const Mat3& r, const Vec3& v) {
+  return {r[0] * v[0] + r[1] * v[1] + r[2] * v[2], r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
+          r[6] * v[0] + r[7] * v[1] + r[8] * v[2]};
+}
+Vec3 add(const Vec3& a, const Vec3& b) {
+  return {a[0] + b[0], a[1] + b[1], a[2] + b[2]};
+}
+Vec3 scale(const Vec3& a, double k) {
+  return {a[0] * k, a[1] * k, a[2] * k};
+}
+
+/// Points of the arm in the base frame: body origins link1..link7, gripper centre, tool tip.
+struct ArmPoints {
+  std::array<Vec3, kJointCount> link{};
+  std::array<Mat3, kJointCount> rot{};
+  Vec3 flange{}, gripper{}, tip{}, tool_mid{};
+};
+
+ArmPoints forward(const Joints& q, double tool_len) {
+  constexpr std::array<double, kJointCount> kOffset{0.0, 0.31, 0.2, 0.2, 0.2, 0.19, 0.0};
+  ArmPoints a;
+  Mat3 r{1, 0, 0, 0, 1, 0, 0, 0, 1};
+  Vec3 p{0, 0, 0};
+  for (std::size_t i = 0; i < kJointCount; ++i) {
+    p = add(p, apply(r, {0, 0, kOffset[i]}));
+    const double c = std::cos(q[i]), s = std::sin(q[i]);
+    const Mat3 j = i % 2 == 0 ? Mat3{c, -s, 0, s, c, 0, 0, 0, 1} : Mat3{c, 0, s, 0, 1, 0, -s, 0, c};
+    r = mul(r, j);
+    a.link[i] = p;
+    a.rot[i] = r;
+  }
+  a.flange = add(p, apply(r, {0, 0, kFlange}));
+  a.gripper = add(a.flange, apply(r, {0, 0, 0.035}));
+  a.tip = add(a.flange, apply(r, {0, 0, tool_len}));
+  a.tool_mid = add(a.flange, apply(r, {0, 0, 0.5 * (0.07 + tool_len)}));
+  return a;
+}
+
+/// Tool pointing straight down with its tip at (x, y, z); q7 = yaw. Elbow up.
+Joints toolDown(double x, double y, double z, double yaw = 0.0, double tool_len = kStylusLen) {
+  const double r = std::hypot(x, y);
+  const double zw = z + kFlange + tool_len;
+  const double h = zw - 0.31;
+  constexpr double a = 0.4, b = 0.39;
+  const double c4 = (r * r + h * h - a * a - b * b) / (2 * a * b);
+  if (c4 > 1.0 || c4 < -1.0) throw InvalidArgument("dataset: tool point out of reach");
+  const double q4 = std::acos(c4);
+  const double q2 = std::atan2(r, h) - std::atan2(b * std::sin(q4), a + b * std::cos(q4));
+  return {std::atan2(y, x), q2, 0.0, q4, 0.0, kPi - q2 - q4, yaw};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Trajectory building: waypoints with segment times that respect the arm's speed limits.
+class Path {
+ public:
+  explicit Path(const Joints& start) { w_.push_back({0.0, start}); }
+  /// Moves to q in at least dt seconds (longer if the joints need it).
+  double to(const Joints& q, double dt) {
+    const Joints& last = w_.back().q_rad;
+    double need = dt;
+    for (std::size_t i = 0; i < kJointCount; ++i) {
+      need = std::max(need, 2.2 * std::abs(q[i] - last[i]) / (kSpeedMargin * kJointSpeedLimitRadPerS[i]));
+    }
+    need = std::ceil(need * 100.0 - 1e-9) / 100.0;  // whole centiseconds: readable files
+    w_.push_back({now() + need, q});
+    return need;
+  }
+  /// Moves to q in exactly dt seconds (the caller checked the speed).
+  void exactly(const Joints& q, double dt) { w_.push_back({now() + dt, q}); }
+  void hold(double dt) { w_.push_back({now() + dt, w_.back().q_rad}); }
+  double now() const { return w_.back().t_s; }
+  const Joints& last() const { return w_.back().q_rad; }
+  std::vector<Waypoint> waypoints() const { return w_; }
+
+ private:
+  std::vector<Waypoint> w_;
+};
+
+using Interval = std::pair<double, double>;
+
+/// Number of contact episodes of planned intervals that begin before `end` (overlapping or
+/// nearly touching intervals merge, as the twin's event ids do).
+std::size_t countEpisodes(std::vector<Interval> iv, double end) {
+  std::sort(iv.begin(), iv.end());
+  std::size_t n = 0;
+  double reach = -1e9;
+  for (const Interval& i : iv) {
+    if (i.first >= end) continue;
+    if (n == 0 || i.first > reach + 0.1) ++n;
+    reach = std::max(reach, i.second);
+  }
+  return n;
+}
+
+struct Plan {
+  Scenario s;
+  std::string group;
+  std::vector<Interval> contacts;
+  std::string ref_of;  // for a generated reference: the name of its recording
+};
+
+Scenario base(const std::string& name, const std::string& task, const std::string& kind, std::uint64_t seed) {
+  Scenario s;
+  s.name = name;
+  s.task = task;
+  s.kind = kind;
+  s.seed = seed;
+  return s;
+}
+
+void finish(Scenario& s, const Path& p, double tail = 0.6) {
+  s.trajectory = p.waypoints();
+  s.duration_s = std::ceil((p.now() + tail) * 10.0) / 10.0;
+}
+
+// A free-air reference of a contact scenario: same trajectory, no dummy, no boxes, no hand
+// forces, the table lowered out of reach; another seed (another run of the same robot).
+Plan referenceOf(const Plan& p, std::uint64_t seed) {
+  Plan r;
+  r.s = p.s;
+  r.s.name = p.s.name + "_ref";
+  r.s.kind = "free_air";
+  r.s.reference.clear();
+  r.s.seed = seed;
+  r.s.dummy.enabled = false;
+  r.s.boxes.clear();
+  r.s.interactions.clear();
+  r.s.table.center_m[2] = -0.08;
+  r.s.description = "Free-air reference of " + p.s.name + ": the same trajectory without world contacts.";
+  r.group = "reference";
+  r.ref_of = p.s.name;
+  return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The paper set.
+
+// 14 distinct free-air motions (home to home), covering every joint's rotation, linear moves,
+// pick and place and button pushing. Tool tip stays >= 3 cm above the table.
+std::vector<std::pair<std::string, Path>> freeMotions() {
+  std::vector<std::pair<std::string, Path>> m;
+  auto joint = [&](int j, double a, double b, double dt) {
+    Path p(kHomeQ);
+    p.hold(0.5);
+    Joints q = kHomeQ;
+    q[static_cast<std::size_t>(j)] += a;
+    p.to(q, dt);
+    p.hold(0.3);
+    q = kHomeQ;
+    q[static_cast<std::size_t>(j)] += b;
+    p.to(q, 2 * dt);
+    p.hold(0.5);
+    p.to(kHomeQ, dt);
+    m.emplace_back("joint" + std::to_string(j + 1) + "_rotation", p);
+  };
+  joint(0, 1.0, -1.0, 1.9);
+  joint(1, -0.4, 0.25, 1.7);
+  joint(2, 0.8, -0.8, 1.8);
+  joint(3, -0.45, 0.25, 1.7);
+  joint(4, 1.0, -1.0, 1.7);
+  joint(5, 0.5, -0.5, 1.6);
+  joint(6, 1.5, -1.5, 1.7);
+  {
+    Path p(kHomeQ);
+    p.to(toolDown(0.40, 0.0, 0.15), 1.5);
+    for (int k = 1; k <= 5; ++k) p.to(toolDown(0.40 + 0.06 * k, 0.0, 0.15), 0.5);
+    p.hold(0.4);
+    for (int k = 4; k >= 0; --k) p.to(toolDown(0.40 + 0.06 * k, 0.0, 0.15), 0.5);
+    p.to(kHomeQ, 1.5);
+    m.emplace_back("linear_x", p);
+  }
+  {
+    Path p(kHomeQ);
+    p.to(toolDown(0.5, -0.3, 0.2), 1.8);
+    for (int k = 1; k <= 6; ++k) p.to(toolDown(0.5, -0.3 + 0.1 * k, 0.2), 0.5);
+    p.hold(0.4);
+    for (int k = 5; k >= 0; --k) p.to(toolDown(0.5, -0.3 + 0.1 * k, 0.2), 0.5);
+    p.to(kHomeQ, 1.8);
+    m.emplace_back("linear_y", p);
+  }
+  {
+    Path p(kHomeQ);
+    p.to(toolDown(0.5, 0.1, 0.45), 1.5);
+    for (int k = 1; k <= 5; ++k) p.to(toolDown(0.5, 0.1, 0.45 - 0.08 * k), 0.5);
+    p.hold(0.4);
+    for (int k = 4; k >= 0; --k) p.to(toolDown(0.5, 0.1, 0.45 - 0.08 * k), 0.5);
+    p.to(kHomeQ, 1.5);
+    m.emplace_back("linear_z", p);
+  }
+  auto pick = [&](const std::string& name, Vec3 a, Vec3 b, double yaw) {
+    Path p(kHomeQ);
+    p.to(toolDown(a[0], a[1], 0.15), 1.5);
+    p.to(toolDown(a[0], a[1], a[2]), 1.0);
+    p.hold(0.8);
+    p.to(toolDown(a[0], a[1], 0.15), 1.0);
+    p.to(toolDown(b[0], b[1], 0.15, yaw), 2.0);
+    p.to(toolDown(b[0], b[1], b[2], yaw), 0.8);
+    p.hold(0.8);
+    p.to(toolDown(b[0], b[1], 0.15, yaw), 1.0);
+    p.to(kHomeQ, 1.6);
+    m.emplace_back(name, p);
+  };
+  pick("pick_place_a", {0.45, 0.2, 0.03}, {0.40, -0.3, 0.03}, 0.8);
+  pick("pick_place_b", {0.62, -0.15, 0.04}, {0.55, 0.3, 0.05}, -1.0);
+  auto buttons = [&](const std::string& name, const std::vector<Vec3>& pts) {
+    Path p(kHomeQ);
+    for (const Vec3& b : pts) {
+      p.to(toolDown(b[0], b[1], 0.10), 1.2);
+      p.to(toolDown(b[0], b[1], b[2]), 0.5);
+      p.hold(0.3);
+      p.to(toolDown(b[0], b[1], 0.10), 0.5);
+    }
+    p.to(kHomeQ, 1.5);
+    m.emplace_back(name, p);
+  };
+  buttons("button_push_a", {{0.45, 0.25, 0.035}, {0.55, 0.0, 0.035}, {0.45, -0.25, 0.035}});
+  buttons("button_push_b", {{0.65, 0.15, 0.05}, {0.42, 0.12, 0.04}, {0.6, -0.2, 0.04}, {0.4, -0.1, 0.035}});
+  return m;
+}
+
+Interaction randomInteraction(Rng& rng, InteractionType type, const std::string& body, double start, double max_len) {
+  Interaction i;
+  i.type = type;
+  i.body = body;
+  i.start_s = start;
+  // A random direction on the sphere (pushes and pulls in all directions).
+  Vec3 d{};
+  double n = 0.0;
+  do {
+    d = {rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)};
+    n = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+  } while (n < 0.2 || n > 1.0);
+  i.direction = scale(d, 1.0 / n);
+  const double z = body == "link1" ? 0.05 : body == "tool" ? 0.1 : body == "gripper" ? 0.035 : 0.08;
+  i.point_m = {0.0, 0.0, z};
+  i.peak_n = rng.uniform(5.0, 40.0);
+  if (type == InteractionType::kTap) {
+    i.duration_s = rng.uniform(0.05, 0.2);
+    i.rise_s = i.duration_s / 2;
+  } else {
+    i.duration_s = std::clamp(rng.uniform(0.3, 3.0), 0.3, std::max(0.3, max_len));
+    i.rise_s = std::min(rng.uniform(0.1, 0.6), i.duration_s / 2);
+    i.rise_s = std::max(i.rise_s, std::min(0.1, i.duration_s / 2));
+  }
+  if (type == InteractionType::kGuide) i.turn_rad = rng.uniform(-0.7, 0.7);
+  if (body == "link1") {
+    // Only a horizontal force at link1 is felt (by joint 1).
+    i.direction[2] = 0.0;
+    const double h = std::hypot(i.direction[0], i.direction[1]);
+    i.direction = h > 1e-6 ? Vec3{i.direction[0] / h, i.direction[1] / h, 0.0} : Vec3{0.0, 1.0, 0.0};
+  }
+  return i;
+}
+
+struct CollisionDesign {
+  int config;    // 0 high, 1 home, 2 reach, 3 stretched
+  int hit;       // 0 elbow (link4), 1 forearm (link5), 2 wrist (link6), 3 gripper, 4 tool
+  int part;      // 0 head, 1 shoulder, 2 arm
+  double speed;  // impact speed [m/s]
+  bool spring;   // spring-mounted dummy
+};
+
+void paperCollisions(Rng& rng, std::uint64_t seed, std::vector<Plan>& out) {
+  const std::array<CollisionDesign, 12> designs{{{0, 3, 0, 0.8, false},
+                                                 {0, 4, 0, 0.5, false},
+                                                 {1, 0, 1, 0.2, false},
+                                                 {1, 2, 1, 0.4, false},
+                                                 {2, 3, 1, 0.7, true},
+                                                 {1, 1, 2, 0.3, false},
+                                                 {2, 2, 2, 0.6, false},
+                                                 {0, 0, 0, 0.15, false},
+                                                 {3, 3, 1, 0.9, false},
+                                                 {2, 4, 2, 0.5, true},
+                                                 {1, 3, 0, 0.35, false},
+                                                 {0, 2, 2, 0.1, false}}};
+  const char* part_names[] = {"head", "shoulder", "arm"};
+  const char* hit_names[] = {"link4", "link5", "link6", "gripper", "tool"};
+  const std::array<double, 3> part_radius{0.1, 0.08, 0.05};
+  const std::array<double, 5> hit_radius{0.065, 0.06, 0.06, 0.045, 0.012};
+  for (std::size_t k = 0; k < designs.size(); ++k) {
+    const CollisionDesign& d = designs[k];
+    Joints qc = d.config == 0   ? Joints{0, 0.3, 0, 0.9, 0, 0.4, 0}
+                : d.config == 1 ? kHomeQ
+                : d.config == 2 ? toolDown(0.68, 0.0, 0.25)
+                                : Joints{0, 0.6, 0, 0.6, 0, 0.3, 0};
+    const ArmPoints a = forward(qc, kStylusLen);
+    const Vec3 hp = d.hit == 0   ? a.link[3]
+                    : d.hit == 1 ? add(a.link[4], apply(a.rot[4], {0, 0, 0.085}))
+                    : d.hit == 2 ? a.link[5]
+                    : d.hit == 3 ? a.gripper
+                                 : add(a.flange, apply(a.rot[6], {0, 0, kStylusLen - 0.025}));
+    const double radius = hp[0];
+    const double phi_c = rng.uniform(-0.5, 0.5);
+    const double sigma = rng.sign();
+    const double touch = part_radius[static_cast<std::size_t>(d.part)] + hit_radius[static_cast<std::size_t>(d.hit)];
+    const double dphi_c = 2.0 * std::asin(std::min(1.0, touch / (2.0 * radius)));
+    double v = d.speed * rng.uniform(0.9, 1.1);
+    // Commanded penetration beyond the first touch [m]: deeper for faster impacts, bounded so
+    // that the joint-1 impedance (K1 / R^2 at the contact) presses with about 150-300 N.
+    const double pen = std::max(0.01, std::min(0.04 + 0.1 * v, (150.0 + 150.0 * v) * radius * radius /
+                                                                   ControllerParams{}.stiffness_nm_per_rad[0]));
+    const double ovr = pen / radius;
+    // Sweep angle [rad]: the start 25 cm (along the arc) before the touch, so that fast hits
+    // happen near the middle of the sweep, where the minimum-jerk profile is fastest.
+    const double span = std::clamp(ovr + 0.25 / radius, 0.45, 0.9);
+    const double phi_k = phi_c - sigma * dphi_c;
+    const double phi_e = phi_k + sigma * ovr;
+    const double phi_0 = phi_e - sigma * span;
+    // Minimum-jerk sweep: position fraction s at the touch, its normalised speed there.
+    const double s_k = std::clamp(std::abs(phi_k - phi_0) / span, 0.05, 0.95);
+    double lo = 0.0, hi = 1.0;
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      const double s = mid * mid * mid * (10 - 15 * mid + 6 * mid * mid);
+      (s < s_k ? lo : hi) = mid;
+    }
+    const double tau = 0.5 * (lo + hi);
+    const double ds = 30 * tau * tau * (1 - tau) * (1 - tau);
+    // The sweeps are exact minimum-jerk segments (peak 1.875 x mean speed): 95 % of the limit is safe.
+    const double v_max = 0.95 * kJointSpeedLimitRadPerS[0] * radius * ds / 1.875;
+    v = std::min(v, 0.95 * v_max);
+    // The three hits of a recording at 85 %, 100 % and 115 % of its speed (within the arm's limit).
+    auto approachTime = [&](double speed) {
+      return std::ceil(radius * span * ds / std::min({speed, 1.0, 0.95 * v_max}) * 100.0) / 100.0;
+    };
+
+    Joints q0 = qc, qe = qc;
+    q0[0] = phi_0;
+    qe[0] = phi_e;
+    const std::string name = "collision_" + std::string(k < 9 ? "0" : "") + std::to_string(k + 1);
+    Plan p;
+    p.s = base(name, name + "_sweep", "collision", mix(seed ^ (0xC0 + k)));
+    p.group = "collision";
+    Path path(q0);
+    path.hold(0.8);
+    for (int hit = 0; hit < 3; ++hit) {
+      const double t0 = path.now();
+      path.exactly(qe, approachTime(v * (0.85 + 0.15 * hit)));
+      path.hold(0.3);
+      path.to(q0, 1.0);
+      p.contacts.emplace_back(t0, path.now());
+      path.hold(0.4);
+    }
+    finish(p.s, path, 0.4);
+    // The dummy part's centre on the swept point's circle at phi_c.
+    const Vec3 c{radius * std::cos(phi_c), radius * std::sin(phi_c), hp[2]};
+    DummySpec& dm = p.s.dummy;
+    dm.enabled = true;
+    dm.mount = d.spring ? DummyMount::kSpring : DummyMount::kFixed;
+    double yaw = d.part == 0 ? phi_c - kPi / 2 : phi_c + kPi / 2;
+    if (yaw > kPi) yaw -= 2 * kPi;
+    if (yaw < -kPi) yaw += 2 * kPi;
+    dm.yaw_rad = yaw;
+    if (d.part == 0) {
+      // Head centre = shoulder + R(yaw)(0, -0.19, 0) + (0, 0, 0.24).
+      dm.pos_m = {c[0] - 0.19 * std::sin(yaw), c[1] + 0.19 * std::cos(yaw), c[2] - 0.24};
+    } else if (d.part == 1) {
+      dm.pos_m = c;
+    } else {
+      dm.pos_m = {c[0], c[1], c[2] + 0.16};
+    }
+    char buf[256];
+    std::snprintf(
+        buf, sizeof(buf),
+        "Three back-and-forth joint-1 sweeps; the %s hits the dummy's %s (%s mount) at about %.2f m/s (85-115 %%).",
+        hit_names[d.hit], part_names[d.part], d.spring ? "spring" : "fixed", v);
+    p.s.description = buf;
+    p.s.reference = name + "_ref";
+    out.push_back(p);
+    out.push_back(referenceOf(p, mix(p.s.seed + 1)));
+  }
+}
+
+// Pressing, sliding and box pushing with the stylus; optionally hand interactions (mixed).
+Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
+  Plan p;
+  p.s = base(name, name, "task_contact", seed);
+  p.group = "task_contact/press";
+  Path path(kHomeQ);
+  for (int k = 0; k < n; ++k) {
+    const double x = rng.uniform(0.40, 0.65), y = rng.uniform(-0.3, 0.3);
+    const double depth = rng.uniform(0.004, 0.008);
+    path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005), 0.6);
+    const double t0 = path.now();
+    path.to(toolDown(x, y, -depth), 1.0);
+    path.hold(rng.uniform(0.6, 1.4));
+    path.to(toolDown(x, y, 0.04), 0.6);
+    p.contacts.emplace_back(t0 - 0.2, path.now());
+  }
+  path.to(kHomeQ, 1.3);
+  finish(p.s, path);
+  p.s.description = "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top.";
+  return p;
+}
+
+Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
+  Plan p;
+  p.s = base(name, name, "task_contact", seed);
+  p.group = "task_contact/slide";
+  Path path(kHomeQ);
+  for (int k = 0; k < n; ++k) {
+    // A stroke that starts and ends well within reach (0.44 to 0.68 m from the base).
+    double x = 0.0, y = 0.0, dx = 0.0, dy = 0.0, len = 0.0;
+    do {
+      x = rng.uniform(0.46, 0.62);
+      y = rng.uniform(-0.25, 0.25);
+      const double ang = rng.uniform(-kPi, kPi);
+      len = rng.uniform(0.1, 0.18);
+      dx = std::cos(ang);
+      dy = std::sin(ang);
+    } while (std::hypot(x + dx * len, y + dy * len) < 0.44 || std::hypot(x + dx * len, y + dy * len) > 0.68 ||
+             std::abs(y + dy * len) > 0.35 || std::hypot(x, y) > 0.68 || std::hypot(x, y) < 0.44);
+    const double depth = rng.uniform(0.004, 0.008);
+    path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005), 0.6);
+    const double t0 = path.now();
+    path.to(toolDown(x, y, -depth), 0.8);
+    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depth), 0.5);
+    path.to(toolDown(x + dx * len, y + dy * len, 0.04), 0.6);
+    p.contacts.emplace_back(t0 - 0.2, path.now());
+  }
+  path.to(kHomeQ, 1.3);
+  finish(p.s, path);
+  p.s.description = "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top.";
+  return p;
+}
+
+Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
+  Plan p;
+  p.s = base(name, name, "task_contact", seed);
+  p.group = "task_contact/push";
+  Path path(kHomeQ);
+  const std::array<Vec3, 3> spots{{{0.53, 0.22, 0}, {0.6, 0.0, 0}, {0.53, -0.22, 0}}};
+  for (std::size_t k = 0; k < spots.size(); ++k) {
+    BoxSpec b;
+    b.name = "b" + std::to_string(k + 1);
+    const double h = rng.uniform(0.03, 0.045);
+    b.half_size_m = {h, h, h};
+    b.mass_kg = rng.uniform(0.2, 1.0);
+    b.friction = rng.uniform(0.4, 0.7);
+    b.pos_m = {spots[k][0] + rng.uniform(-0.02, 0.02), spots[k][1] + rng.uniform(-0.02, 0.02), h};
+    p.s.boxes.push_back(b);
+    // Push away from the base or sideways, 8-12 cm past the first touch.
+    const double ang = std::atan2(b.pos_m[1], b.pos_m[0]) + rng.uniform(-0.5, 0.5);
+    const double dx = std::cos(ang), dy = std::sin(ang);
+    const double back = h + 0.07, push = rng.uniform(0.07, 0.1);
+    const double sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
+    path.to(toolDown(sx, sy, 2 * h + 0.06), k == 0 ? 1.5 : 1.0);
+    path.to(toolDown(sx, sy, 0.015), 0.8);
+    const double t0 = path.now();
+    for (int s = 1; s <= 3; ++s) {
+      const double f = (0.04 + push) * s / 3;
+      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015), 0.6);
+    }
+    path.hold(0.2);
+    const double f = 0.04 + push;
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015), 0.5);
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08), 0.8);
+    p.contacts.emplace_back(t0, path.now());
+  }
+  path.to(kHomeQ, 1.3);
+  finish(p.s, path);
+  p.s.description = "Pushing boxes of 0.2-1 kg across the table with the stylus.";
+  return p;
+}
+
+void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
+  Rng rng(mix(seed));
+  const auto motions = freeMotions();
+  for (std::size_t k = 0; k < motions.size(); ++k) {
+    Plan p;
+    p.s = base(motions[k].first, motions[k].first, "free_air", mix(seed + 100 + k));
+    finish(p.s, motions[k].second);
+    p.s.description = "Free-air motion " + motions[k].first + " (reference of its task).";
+    p.group = "free_air";
+    out.push_back(p);
+  }
+  // Control contacts: 9 recordings on the first 9 free-air motions, 4 hand interactions each,
+  // every body (link1..7, gripper, tool) and every type, all directions.
+  const std::array<InteractionType, 4> types{InteractionType::kPush, InteractionType::kPull, InteractionType::kTap,
+                                             InteractionType::kGuide};
+  std::size_t body_counter = 0;
+  for (std::size_t k = 0; k < 9; ++k) {
+    const Plan& ref = out[k];
+    Plan p;
+    p.s = ref.s;
+    p.s.name = "control_" + std::string("0") + std::to_string(k + 1);
+    p.s.kind = "control_contact";
+    p.s.reference = ref.s.name;
+    p.s.seed = mix(seed + 200 + k);
+    p.group = "control_contact";
+    const double slot = (p.s.duration_s - 0.8) / 4.0;
+    for (int j = 0; j < 4; ++j) {
+      const std::string body(kInteractionBodies[body_counter++ % kInteractionBodies.size()]);
+      const InteractionType t = types[(k + static_cast<std::size_t>(j)) % types.size()];
+      const double start = 0.4 + slot * j + rng.uniform(0.0, 0.25 * slot);
+      const double max_len = 0.4 + slot * (j + 1) - 0.35 - start;
+      Interaction i = randomInteraction(rng, t, body, std::round(start * 100) / 100, max_len);
+      i.duration_s = std::round(i.duration_s * 100) / 100;
+      i.rise_s = std::min(std::round(i.rise_s * 1000) / 1000, i.duration_s / 2);
+      p.s.interactions.push_back(i);
+      p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
+    }
+    p.s.description = "Hand interactions (pushes, pulls, taps, guiding) during " + ref.s.name + ".";
+    out.push_back(p);
+  }
+  paperCollisions(rng, seed, out);
+  // Task contacts: 3 pressing, 3 sliding, 2 box pushing recordings, 3 events each.
+  std::vector<Plan> tasks;
+  for (int k = 0; k < 3; ++k)
+    tasks.push_back(pressTask(rng, "press_0" + std::to_string(k + 1), mix(seed + 300 + k), 3));
+  for (int k = 0; k < 3; ++k)
+    tasks.push_back(slideTask(rng, "slide_0" + std::to_string(k + 1), mix(seed + 310 + k), 3));
+  for (int k = 0; k < 2; ++k) tasks.push_back(pushTask(rng, "push_0" + std::to_string(k + 1), mix(seed + 320 + k)));
+  // Combined task + control: a hand force during a press/slide, and one in free air.
+  for (int k = 0; k < 2; ++k) {
+    Plan p = k == 0 ? pressTask(rng, "mixed_01", mix(seed + 330), 3) : slideTask(rng, "mixed_02", mix(seed + 331), 3);
+    p.s.kind = "mixed";
+    p.group = "mixed";
+    // During the second contact: a downward or sideways hand force on the tool or gripper.
+    const Interval& c = p.contacts[1];
+    Interaction during;
+    during.type = k == 0 ? InteractionType::kPush : InteractionType::kPull;
+    during.body = k == 0 ? "tool" : "gripper";
+    during.point_m = {0, 0, k == 0 ? 0.1 : 0.035};
+    during.direction = k == 0 ? Vec3{0.0, 0.0, -1.0} : Vec3{-0.6, 0.8, 0.0};
+    during.start_s = std::round((c.first + 0.5) * 100) / 100;
+    during.duration_s = std::round((c.second - c.first - 1.1) * 100) / 100;
+    during.rise_s = std::min(0.25, during.duration_s / 2);
+    during.peak_n = rng.uniform(10.0, 20.0);
+    p.s.interactions.push_back(during);
+    // Between the second and third contact: a push at the elbow in free air.
+    const Interval& c3 = p.contacts[2];
+    Interaction free = randomInteraction(rng, InteractionType::kPush, "link4", 0.0, 0.0);
+    free.start_s = std::round((c.second + 0.3) * 100) / 100;
+    free.duration_s = std::round(std::min(1.2, c3.first - c.second - 0.7) * 100) / 100;
+    free.rise_s = std::min(free.rise_s, free.duration_s / 2);
+    p.s.interactions.push_back(free);
+    p.contacts.emplace_back(free.start_s, free.start_s + free.duration_s);
+    p.s.description = "Task contacts with a hand force during the second one and a push in free air.";
+    tasks.push_back(p);
+  }
+  for (Plan& p : tasks) {
+    p.s.reference = p.s.name + "_ref";
+    out.push_back(p);
+    out.push_back(referenceOf(p, mix(p.s.seed + 1)));
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The painting set: paint roller, two strokes on the table with free-air moves between.
+struct PaintingPath {
+  Path path{paintingStart()};
+  Interval stroke1, stroke2;  // contact intervals of the two strokes
+  double via_t = 0.0;         // time of the outermost point of the free-air move between them
+  static Joints paintingStart() { return toolDown(0.38, 0.0, 0.42, 0.0, kRollerLen); }
+};
+
+// Two radial strokes at y = +-kStrokeY from x = kStrokeX0 to kStrokeX1, the roller axis across
+// the stroke (q7 = pi/2); between them a free-air move through an outer via point.
+constexpr double kStrokeY = 0.25, kStrokeX0 = 0.40, kStrokeX1 = 0.65;
+constexpr Vec3 kPaintVia{0.72, 0.0, 0.22};
+
+PaintingPath paintingPath(double depth) {
+  PaintingPath p;
+  Path& path = p.path;
+  auto down = [](double x, double y, double z) { return toolDown(x, y, z, kPi / 2, kRollerLen); };
+  auto stroke = [&](double y, double lead) {
+    path.to(down(kStrokeX0, y, 0.08), lead);
+    path.to(down(kStrokeX0, y, 0.004), 0.7);
+    const double t0 = path.now();
+    path.to(down(kStrokeX0, y, -depth), 0.5);
+    for (int s = 1; s <= 4; ++s) path.to(down(kStrokeX0 + (kStrokeX1 - kStrokeX0) * s / 4, y, -depth), 0.6);
+    path.to(down(kStrokeX1, y, 0.08), 0.6);
+    return Interval{t0 - 0.2, path.now()};
+  };
+  p.stroke1 = stroke(kStrokeY, 1.6);
+  path.to(down(kPaintVia[0], kPaintVia[1], kPaintVia[2]), 1.3);
+  p.via_t = path.now();
+  path.to(down(kStrokeX0 + 0.02, -0.08, 0.15), 1.2);
+  p.stroke2 = stroke(-kStrokeY, 0.8);
+  path.to(PaintingPath::paintingStart(), 1.6);
+  return p;
+}
+
+Scenario paintingBase(const std::string& name, const std::string& kind, std::uint64_t seed) {
+  Scenario s = base(name, "painting", kind, seed);
+  s.robot_params.tool.kind = ToolKind::kRoller;
+  s.robot_params.tool.length_m = kRollerLen;
+  s.robot_params.tool.mass_kg = 0.35;
+  s.robot_params.tool.com_m = {0.0, 0.0, 0.09};
+  return s;
+}
+
+double wrapAngle(double a) {
+  while (a > kPi) a -= 2 * kPi;
+  while (a < -kPi) a += 2 * kPi;
+  return a;
+}
+
+void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
+  Rng rng(mix(seed ^ 0x5A17));
+  {
+    Plan r;
+    r.s = paintingBase("painting_reference", "free_air", mix(seed + 1));
+    PaintingPath pp = paintingPath(0.006);
+    finish(r.s, pp.path);
+    r.s.table.center_m[2] = -0.08;
+    r.s.description = "The painting task in free air (table lowered): the reference of every trial.";
+    r.group = "free_air";
+    out.push_back(r);
+  }
+  for (int k = 0; k < 60; ++k) {
+    const int type = k / 20;  // 0 task, 1 control, 2 collision
+    const int trial = k % 20;
+    const char* kinds[] = {"task_contact", "control_contact", "collision"};
+    const char* prefixes[] = {"paint_task_", "paint_control_", "paint_collision_"};
+    const std::string name = prefixes[type] + std::string(trial < 9 ? "0" : "") + std::to_string(trial + 1);
+    Plan p;
+    p.s = paintingBase(name, kinds[type], mix(seed + 1000 + static_cast<std::uint64_t>(k)));
+    p.s.reference = "painting_reference";
+    p.group = kinds[type];
+    const PaintingPath pp = paintingPath(rng.uniform(0.004, 0.008));
+    finish(p.s, pp.path);
+    p.contacts = {pp.stroke1, pp.stroke2};
+    if (type == 1) {
+      Interaction i;
+      const int variant = trial % 4;
+      i.peak_n = rng.uniform(10.0, 30.0);
+      if (variant == 0) {  // pulling the roller down during a stroke
+        i.type = InteractionType::kPull;
+        i.body = "tool";
+        i.point_m = {0, 0, kRollerLen - 0.03};
+        i.direction = {0, 0, 1};
+        const Interval& c = trial % 8 == 0 ? pp.stroke1 : pp.stroke2;
+        i.start_s = c.first + 0.8;
+        i.duration_s = c.second - c.first - 1.5;
+      } else {  // lifting at the gripper or the arm, or pushing, during the free-air move
+        i.type = InteractionType::kPush;
+        i.body = variant == 1 ? "gripper" : (trial % 2 == 0 ? "link4" : "link3");
+        i.point_m = {0, 0, variant == 1 ? 0.035 : 0.1};
+        const double a = rng.uniform(-kPi, kPi);
+        i.direction = variant == 3 ? Vec3{std::cos(a), std::sin(a), 0.0} : Vec3{0.0, 0.0, 1.0};
+        i.start_s = pp.stroke1.second + rng.uniform(0.3, 0.5);
+        i.duration_s = std::min(rng.uniform(0.6, 1.8), pp.stroke2.first - 0.4 - i.start_s);
+        p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
+      }
+      i.start_s = std::round(i.start_s * 100) / 100;
+      i.duration_s = std::round(i.duration_s * 100) / 100;
+      i.rise_s = std::min(rng.uniform(0.1, 0.5), i.duration_s / 2);
+      p.s.interactions.push_back(i);
+      const char* what[] = {"pulling the roller down during a stroke", "lifting the robot at the gripper",
+                            "lifting the robot at the arm", "pushing the arm"};
+      p.s.description = std::string("Painting with a control contact: ") + what[variant] + ".";
+    } else if (type == 2) {
+      DummySpec& d = p.s.dummy;
+      d.enabled = true;
+      if (trial % 2 == 0) {
+        // During a stroke: the dummy's arm hangs onto the stroke path, its lowest point 5 mm
+        // above the table; the roller runs into it.
+        const double y = (trial % 4 == 0 ? kStrokeY : -kStrokeY) + rng.uniform(-0.02, 0.02);
+        const double x = rng.uniform(0.56, 0.60);
+        d.yaw_rad = wrapAngle(std::atan2(y, x) + kPi / 2);  // head away from the robot
+        d.pos_m = {x, y, 0.005 + 0.05 + 0.30};
+        d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
+        p.s.description = "Painting with a collision: the dummy's arm hangs onto a stroke path.";
+      } else {
+        // In free air: a dummy part beside the outermost point of the move between the strokes,
+        // 2-4 cm deeper than touching the gripper.
+        const Trajectory traj(p.s.trajectory);
+        const ArmPoints a = forward(traj.at(pp.via_t).q, kRollerLen);
+        const bool head = trial % 4 == 1;
+        const double rho = head ? 0.1 : 0.08;
+        const double pen = rng.uniform(0.02, 0.04);
+        const double phi = std::atan2(a.gripper[1], a.gripper[0]);
+        const Vec3 radial{std::cos(phi), std::sin(phi), 0.0};
+        const Vec3 c = add(a.gripper, scale(radial, rho + 0.045 - pen));
+        const double yaw = wrapAngle(head ? phi - kPi / 2 : phi + kPi / 2);
+        d.yaw_rad = yaw;
+        d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
+        d.pos_m = head ? Vec3{c[0] - 0.19 * std::sin(yaw), c[1] + 0.19 * std::cos(yaw), c[2] - 0.24} : c;
+        p.contacts.emplace_back(pp.via_t - 0.5, pp.via_t + 0.5);
+        p.s.description = std::string("Painting with a collision in free air: the gripper runs into the dummy's ") +
+                          (head ? "head" : "shoulder") + " between the strokes.";
+      }
+    } else {
+      p.s.description = "Painting: two roller strokes on the table (pure task contact).";
+    }
+    out.push_back(p);
+  }
+}
+
+std::vector<Plan> plan(DatasetKind kind, const DatasetOptions& options) {
+  if (!(options.duration_scale > 0.0) || !(options.duration_scale <= 1.0)) {
+    throw InvalidArgument("dataset: duration_scale must be in (0, 1], got " + std::to_string(options.duration_scale));
+  }
+  std::vector<Plan> all;
+  if (kind == DatasetKind::kPaper) {
+    paperSet(options.seed, all);
+  } else {
+    paintingSet(options.seed, all);
+  }
+  // Truncate (tests): shorter recordings, interactions cut to fit.
+  if (options.duration_scale < 1.0) {
+    for (Plan& p : all) {
+      Scenario& s = p.s;
+      s.duration_s = std::max(0.1, std::round(s.duration_s * options.duration_scale * 100) / 100);
+      std::vector<Interaction> kept;
+      for (Interaction i : s.interactions) {
+        if (i.start_s >= s.duration_s) continue;
+        if (i.start_s + i.duration_s > s.duration_s) {
+          if (i.type == InteractionType::kTap) continue;
+          i.duration_s = s.duration_s - i.start_s;
+          i.rise_s = std::min(i.rise_s, i.duration_s / 2);
+        }
+        kept.push_back(i);
+      }
+      s.interactions = kept;
+    }
+  }
+  // Limit: the first `limit` recordings of each group, plus the references they need.
+  if (options.limit > 0) {
+    std::map<std::string, std::size_t> taken;
+    std::set<std::string> keep;
+    for (const Plan& p : all) {
+      if (!p.ref_of.empty()) continue;
+      if (taken[p.group]++ < options.limit) {
+        keep.insert(p.s.name);
+        if (!p.s.reference.empty()) keep.insert(p.s.reference);
+      }
+    }
+    std::vector<Plan> kept;
+    for (const Plan& p : all)
+      if (keep.count(p.s.name) != 0) kept.push_back(p);
+    all = kept;
+  }
+  for (const Plan& p : all) validateScenario(p.s, "dataset " + datasetName(kind) + " " + p.s.name);
+  return all;
+}
+
+// Splits by recording; a generated reference follows its recording.
+std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
+  std::map<std::string, std::size_t> seen;
+  std::map<std::string, std::string> split_of;
+  std::vector<DatasetRecording> out;
+  for (const Plan& p : plans) {
+    DatasetRecording r;
+    r.scenario = p.s;
+    r.group = p.group;
+    r.contacts = countEpisodes(p.contacts, p.s.duration_s);
+    if (p.ref_of.empty()) {
+      // Counting per kind (continuing across its groups, e.g. press, slide, push) with the
+      // pattern TSTS STST TSTS ...: every kind is split half/half (every block of 4 is 2/2), and
+      // variants that cycle with period 2 or 4 (painting trials) land on both sides.
+      const std::size_t n = seen[p.s.kind]++;
+      r.split = (n + n / 4) % 2 == 0 ? "train" : "test";
+      split_of[p.s.name] = r.split;
+    } else {
+      r.split = split_of.count(p.ref_of) != 0 ? split_of[p.ref_of] : "train";
+    }
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
+  return std::string(buf, r.ptr);
+}
+
+// Runs a scenario as runScenario does, with the model compilation under a mutex.
+Recording runGuarded(const Scenario& s, std::mutex& compile_mutex) {
+  std::unique_ptr<Twin> twin;
+  {
+    const std::lock_guard<std::mutex> lock(compile_mutex);
+    twin = std::make_unique<Twin>(s);
+  }
+  Recording rec;
+  rec.channels = twin->channels();
+  const auto n = static_cast<std::size_t>(std::ceil(s.duration_s * twin->sampleRateHz()));
+  rec.frames.reserve(n);
+  rec.labels.reserve(n);
+  rec.events.reserve(n);
+  rec.contact_force.reserve(n);
+  int contacts = 0;
+  while (twin->running()) {
+    rec.frames.push_back(twin->readFrame());
+    const GroundTruth& gt = twin->groundTruth();
+    rec.labels.push_back(gt.label);
+    rec.events.push_back(gt.event);
+    rec.contact_force.push_back(gt.contact_force_n);
+    contacts = std::max(contacts, gt.event);
+  }
+  const double rate = twin->sampleRateHz();
+  twin.reset();
+  // The metadata of runScenario (which cannot be used here: it compiles without the lock).
+  rec.setMeta("robot", s.robot);
+  rec.setMeta("task", s.task);
+  rec.setMeta("kind", s.kind);
+  rec.setMeta("sample_rate_hz", shortest(rate));
+  rec.setMeta("contacts", std::to_string(contacts));
+  if (!s.reference.empty()) rec.setMeta("reference", s.reference);
+  rec.setMeta("seed", std::to_string(s.seed));
+  rec.setMeta("duration_s", shortest(s.duration_s));
+  rec.setMeta("scenario", s.name);
+  return rec;
+}
+
+void writeTextAtomic(const std::filesystem::path& path, const std::string& text) {
+  const std::filesystem::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw Error("dataset: cannot write " + tmp.string());
+    f << text;
+    f.flush();
+    if (!f) {
+      std::error_code ec;
+      std::filesystem::remove(tmp, ec);
+      throw Error("dataset: write failed for " + tmp.string());
+    }
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    throw Error("dataset: cannot rename " + tmp.string() + " to " + path.string());
+  }
+}
+
+}  // namespace
+
+std::string datasetName(DatasetKind kind) {
+  return kind == DatasetKind::kPaper ? "paper" : "painting";
+}
+
+std::vector<DatasetRecording> datasetPlan(DatasetKind kind, const DatasetOptions& options) {
+  return toRecordings(plan(kind, options));
+}
+
+std::vector<Scenario> datasetScenarios(DatasetKind kind, const DatasetOptions& options) {
+  std::vector<Scenario> out;
+  for (DatasetRecording& r : datasetPlan(kind, options)) out.push_back(std::move(r.scenario));
+  return out;
+}
+
+DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out, const DatasetOptions& options,
+                             std::ostream& progress) {
+  const std::vector<DatasetRecording> recs = datasetPlan(kind, options);
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) throw Error("dataset: cannot create " + out.string() + ": " + ec.message());
+  unsigned threads = options.threads != 0 ? options.threads : std::max(1U, std::thread::hardware_concurrency());
+  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(1, recs.size())));
+
+  std::mutex compile_mutex, progress_mutex;
+  std::atomic<std::size_t> next{0}, done{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::vector<int> recorded(recs.size(), 0);
+  auto worker = [&] {
+    while (!failed.load()) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= recs.size()) return;
+      try {
+        const auto t0 = std::chrono::steady_clock::now();
+        const Scenario& s = recs[i].scenario;
+        const Recording rec = runGuarded(s, compile_mutex);
+        writeRecordingCsv(rec, out / (s.name + ".csv"));
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        recorded[i] = std::stoi(rec.meta("contacts").value_or("0"));
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        char buf[64];
+        std::snprintf(buf, sizeof(buf), "%.2f", wall);
+        progress << ++done << '/' << recs.size() << ' ' << s.name << ": " << recorded[i] << " events (intended "
+                 << recs[i].contacts << "), " << buf << " s\n";
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(progress_mutex);
+        if (!failed.exchange(true)) error = std::current_exception();
+        return;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  if (error) {
+    try {
+      std::rethrow_exception(error);
+    } catch (const Error&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw Error(std::string("dataset: ") + e.what());
+    }
+  }
+
+  DatasetManifest manifest;
+  manifest.name = datasetName(kind);
+  nlohmann::ordered_json j;
+  j["name"] = manifest.name;
+  j["seed"] = options.seed;
+  j["duration_scale"] = options.duration_scale;
+  j["limit"] = options.limit;
+  nlohmann::ordered_json counts = nlohmann::ordered_json::object();
+  nlohmann::ordered_json list = nlohmann::ordered_json::array();
+  std::size_t matching = 0;
+  for (std::size_t i = 0; i < recs.size(); ++i) {
+    const DatasetRecording& r = recs[i];
+    DatasetEntry e{r.scenario.name + ".csv", r.scenario.kind, r.scenario.task, r.split,
+                   r.scenario.reference,     r.contacts,      r.scenario.seed};
+    manifest.recordings.push_back(e);
+    nlohmann::ordered_json& c = counts[e.kind];
+    if (c.is_null()) c = {{"recordings", 0}, {"contacts", 0}, {"train", 0}, {"test", 0}};
+    c["recordings"] = c["recordings"].get<std::size_t>() + 1;
+    c["contacts"] = c["contacts"].get<std::size_t>() + e.contacts;
+    c[e.split] = c[e.split].get<std::size_t>() + 1;
+    if (static_cast<std::size_t>(recorded[i]) == r.contacts) ++matching;
+    list.push_back({{"file", e.file},
+                    {"kind", e.kind},
+                    {"task", e.task},
+                    {"group", r.group},
+                    {"split", e.split},
+                    {"reference", e.reference},
+                    {"contacts", e.contacts},
+                    {"recorded_events", recorded[i]},
+                    {"seed", e.seed},
+                    {"duration_s", r.scenario.duration_s},
+                    {"description", r.scenario.description}});
+  }
+  j["counts"] = counts;
+  j["recordings_total"] = recs.size();
+  j["recorded_events_match"] = matching;
+  j["recordings"] = list;
+  writeTextAtomic(out / "manifest.json", j.dump(2) + "\n");
+  return manifest;
+}
+
+}  // namespace cep::sim

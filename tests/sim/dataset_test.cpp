@@ -1,0 +1,347 @@
+#include "cep/sim/dataset.hpp"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include "cep/core/error.hpp"
+#include "cep/core/recording_csv.hpp"
+#include "cep/sim/trajectory.hpp"
+#include "cep/sim/twin.hpp"
+
+namespace cep::sim {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct KindCount {
+  std::size_t recordings = 0;
+  std::size_t contacts = 0;
+  std::size_t train = 0;
+  std::size_t test = 0;
+};
+
+std::map<std::string, KindCount> countByKind(const std::vector<DatasetRecording>& plan) {
+  std::map<std::string, KindCount> c;
+  for (const DatasetRecording& r : plan) {
+    KindCount& k = c[r.scenario.kind];
+    ++k.recordings;
+    k.contacts += r.contacts;
+    (r.split == "train" ? k.train : k.test) += 1;
+  }
+  return c;
+}
+
+std::string readFile(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+fs::path freshDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("cep_dataset_test_" + name);
+  fs::remove_all(d);
+  return d;
+}
+
+TEST(DatasetPlan, PaperHasTheThesisCounts) {
+  const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPaper, {});
+  const auto c = countByKind(plan);
+  EXPECT_GE(c.at("collision").recordings, 12U);
+  EXPECT_GE(c.at("collision").contacts, 35U);
+  EXPECT_GE(c.at("control_contact").recordings, 9U);
+  EXPECT_GE(c.at("control_contact").contacts, 33U);
+  EXPECT_GE(c.at("task_contact").recordings, 8U);
+  EXPECT_GE(c.at("task_contact").contacts, 22U);
+  EXPECT_GE(c.at("mixed").recordings, 2U);
+  // 14 distinct free-air motions (the base motions, not the generated references).
+  std::set<std::string> tasks;
+  std::set<std::vector<double>> paths;
+  for (const DatasetRecording& r : plan) {
+    if (r.group != "free_air") continue;
+    tasks.insert(r.scenario.task);
+    std::vector<double> flat;
+    for (const Waypoint& w : r.scenario.trajectory) {
+      flat.push_back(w.t_s);
+      flat.insert(flat.end(), w.q_rad.begin(), w.q_rad.end());
+    }
+    paths.insert(flat);
+    EXPECT_EQ(r.contacts, 0U);
+    EXPECT_TRUE(r.scenario.interactions.empty());
+    EXPECT_FALSE(r.scenario.dummy.enabled);
+  }
+  EXPECT_EQ(tasks.size(), 14U);
+  EXPECT_EQ(paths.size(), 14U);
+}
+
+TEST(DatasetPlan, PaperMotionsMoveEveryJoint) {
+  // Every joint turns by at least 0.2 rad in some free-air motion.
+  Joints range{};
+  for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, {})) {
+    if (r.group != "free_air") continue;
+    for (std::size_t j = 0; j < kJointCount; ++j) {
+      double lo = 1e9, hi = -1e9;
+      for (const Waypoint& w : r.scenario.trajectory) {
+        lo = std::min(lo, w.q_rad[j]);
+        hi = std::max(hi, w.q_rad[j]);
+      }
+      range[j] = std::max(range[j], hi - lo);
+    }
+  }
+  for (std::size_t j = 0; j < kJointCount; ++j) EXPECT_GE(range[j], 0.2) << "joint " << j + 1;
+}
+
+TEST(DatasetPlan, PaintingHasTwentyTrialsPerContactTypeAndOneReference) {
+  const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
+  const auto c = countByKind(plan);
+  EXPECT_EQ(c.at("task_contact").recordings, 20U);
+  EXPECT_EQ(c.at("control_contact").recordings, 20U);
+  EXPECT_EQ(c.at("collision").recordings, 20U);
+  EXPECT_EQ(c.at("free_air").recordings, 1U);
+  for (const DatasetRecording& r : plan) {
+    EXPECT_EQ(r.scenario.task, "painting");
+    EXPECT_EQ(r.scenario.robot_params.tool.kind, ToolKind::kRoller);
+    if (r.scenario.kind != "free_air") {
+      EXPECT_EQ(r.scenario.reference, "painting_reference");
+      EXPECT_GE(r.contacts, 2U) << r.scenario.name;  // two strokes at least
+    }
+  }
+}
+
+TEST(DatasetPlan, EveryScenarioValidatesAndIsShort) {
+  for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
+    std::set<std::string> names;
+    for (const Scenario& s : datasetScenarios(kind, {})) {
+      EXPECT_NO_THROW(validateScenario(s, s.name));
+      EXPECT_TRUE(names.insert(s.name).second) << "duplicate " << s.name;
+      EXPECT_GE(s.duration_s, 6.0) << s.name;
+      EXPECT_LE(s.duration_s, 20.0) << s.name;
+      EXPECT_GE(s.duration_s, s.trajectory.back().t_s) << s.name;
+      for (const Interaction& i : s.interactions) {
+        EXPECT_GE(i.peak_n, 5.0);
+        EXPECT_LE(i.peak_n, 40.0);
+        if (i.type == InteractionType::kTap) {
+          EXPECT_GE(i.duration_s, 0.05);
+          EXPECT_LE(i.duration_s, 0.2);
+        } else {
+          EXPECT_GE(i.duration_s, 0.3 - 1e-9) << s.name;
+          EXPECT_LE(i.duration_s, 3.0 + 1e-9) << s.name;
+          EXPECT_LE(i.rise_s, 0.6 + 1e-9) << s.name;
+        }
+      }
+    }
+  }
+}
+
+TEST(DatasetPlan, EveryContactRecordingHasAFreeAirReferenceOfTheSameTrajectory) {
+  for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
+    const std::vector<DatasetRecording> plan = datasetPlan(kind, {});
+    std::map<std::string, const DatasetRecording*> by_name;
+    for (const DatasetRecording& r : plan) by_name[r.scenario.name] = &r;
+    for (const DatasetRecording& r : plan) {
+      if (r.scenario.kind == "free_air") {
+        EXPECT_TRUE(r.scenario.interactions.empty());
+        EXPECT_FALSE(r.scenario.dummy.enabled);
+        EXPECT_TRUE(r.scenario.boxes.empty());
+        continue;
+      }
+      ASSERT_TRUE(by_name.count(r.scenario.reference) != 0) << r.scenario.name << " -> " << r.scenario.reference;
+      const Scenario& ref = by_name[r.scenario.reference]->scenario;
+      EXPECT_EQ(ref.kind, "free_air");
+      EXPECT_NE(ref.seed, r.scenario.seed);
+      if (kind == DatasetKind::kPaper) {
+        EXPECT_EQ(ref.trajectory, r.scenario.trajectory) << r.scenario.name;
+      } else {
+        // Painting trials differ from the reference only in the press depth (4-8 mm).
+        ASSERT_EQ(ref.trajectory.size(), r.scenario.trajectory.size());
+        for (std::size_t w = 0; w < ref.trajectory.size(); ++w) {
+          EXPECT_EQ(ref.trajectory[w].t_s, r.scenario.trajectory[w].t_s);
+          for (std::size_t j = 0; j < kJointCount; ++j)
+            EXPECT_NEAR(ref.trajectory[w].q_rad[j], r.scenario.trajectory[w].q_rad[j], 0.02);
+        }
+      }
+    }
+  }
+}
+
+TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
+  for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
+    const std::vector<DatasetRecording> plan = datasetPlan(kind, {});
+    std::map<std::string, std::set<std::string>> sides;
+    std::map<std::string, int> balance;  // train - test among non-reference recordings, per kind
+    for (const DatasetRecording& r : plan) {
+      ASSERT_TRUE(r.split == "train" || r.split == "test") << r.split;
+      if (r.group == "reference") continue;
+      sides[r.group].insert(r.split);
+      balance[r.scenario.kind] += r.split == "train" ? 1 : -1;
+    }
+    for (const auto& [group, s] : sides) {
+      if (group == "free_air" && kind == DatasetKind::kPainting) continue;  // a single reference
+      EXPECT_EQ(s.size(), 2U) << "group " << group << " only on one side";
+    }
+    for (const auto& [k, b] : balance) EXPECT_LE(std::abs(b), 1) << k;
+  }
+  // Painting: every control variant (trial % 4) and both collision places (trial % 2) on both sides.
+  std::map<std::string, std::set<std::string>> variant;
+  for (const DatasetRecording& r : datasetPlan(DatasetKind::kPainting, {})) {
+    if (r.scenario.kind == "free_air") continue;
+    const int trial = std::stoi(r.scenario.name.substr(r.scenario.name.size() - 2)) - 1;
+    const int v = r.scenario.kind == "control_contact" ? trial % 4 : trial % 2;
+    variant[r.scenario.kind + std::to_string(v)].insert(r.split);
+  }
+  for (const auto& [v, s] : variant) EXPECT_EQ(s.size(), 2U) << v;
+}
+
+TEST(DatasetPlan, IsDeterministicAndSeedDependent) {
+  const auto a = datasetScenarios(DatasetKind::kPaper, {});
+  const auto b = datasetScenarios(DatasetKind::kPaper, {});
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) EXPECT_EQ(toJson(a[i]), toJson(b[i]));
+  DatasetOptions other;
+  other.seed = 7;
+  const auto c = datasetScenarios(DatasetKind::kPaper, other);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) differ += toJson(a[i]) != toJson(c[i]) ? 1 : 0;
+  EXPECT_EQ(differ, a.size());  // every recording has its own seed
+}
+
+TEST(DatasetPlan, ManySeedsGiveValidPlans) {
+  for (std::uint64_t seed = 1; seed <= 40; ++seed) {
+    DatasetOptions o;
+    o.seed = seed * 7919;
+    EXPECT_NO_THROW(datasetPlan(DatasetKind::kPaper, o)) << "seed " << o.seed;
+    EXPECT_NO_THROW(datasetPlan(DatasetKind::kPainting, o)) << "seed " << o.seed;
+  }
+}
+
+TEST(DatasetPlan, LimitAndDurationScaleShrinkThePlan) {
+  DatasetOptions o;
+  o.limit = 1;
+  o.duration_scale = 0.5;
+  const auto full = datasetPlan(DatasetKind::kPaper, {});
+  const auto small = datasetPlan(DatasetKind::kPaper, o);
+  EXPECT_LT(small.size(), full.size());
+  std::set<std::string> names;
+  for (const auto& r : small) names.insert(r.scenario.name);
+  std::map<std::string, int> groups;
+  for (const auto& r : small) {
+    if (r.group != "reference") ++groups[r.group];
+    if (!r.scenario.reference.empty()) {
+      EXPECT_EQ(names.count(r.scenario.reference), 1U);
+    }
+    for (const Interaction& i : r.scenario.interactions) EXPECT_LE(i.start_s + i.duration_s, r.scenario.duration_s);
+  }
+  for (const auto& [g, n] : groups) EXPECT_EQ(n, g == "free_air" ? n : 1) << g;
+  EXPECT_GE(groups.size(), 7U);  // free air, control, collision, press, slide, push, mixed
+  DatasetOptions bad;
+  bad.duration_scale = 0.0;
+  EXPECT_THROW(datasetPlan(DatasetKind::kPaper, bad), InvalidArgument);
+  bad.duration_scale = 1.5;
+  EXPECT_THROW(datasetPlan(DatasetKind::kPaper, bad), InvalidArgument);
+}
+
+// One full-length recording of every group: the recorded events are the intended contacts,
+// the files are readable and the manifest lists exactly them.
+TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
+  const fs::path dir = freshDir("paper_limit1");
+  DatasetOptions o;
+  o.limit = 1;
+  o.threads = 2;
+  std::ostringstream progress;
+  const DatasetManifest m = buildDataset(DatasetKind::kPaper, dir, o, progress);
+  EXPECT_EQ(m.name, "paper");
+  const auto plan = datasetPlan(DatasetKind::kPaper, o);
+  ASSERT_EQ(m.recordings.size(), plan.size());
+  std::set<std::string> kinds;
+  for (const DatasetEntry& e : m.recordings) {
+    const Recording rec = readRecordingCsv(dir / e.file);
+    ASSERT_FALSE(rec.events.empty()) << e.file;
+    const int events = *std::max_element(rec.events.begin(), rec.events.end());
+    EXPECT_EQ(static_cast<std::size_t>(events), e.contacts) << e.file;
+    EXPECT_EQ(rec.meta("kind").value_or(""), e.kind);
+    EXPECT_EQ(rec.meta("task").value_or(""), e.task);
+    EXPECT_EQ(rec.meta("reference").value_or(""), e.reference);
+    EXPECT_EQ(rec.meta("seed").value_or(""), std::to_string(e.seed));
+    if (e.kind == "free_air") {
+      EXPECT_EQ(events, 0);
+    }
+    if (e.kind == "free_air" && e.file.find("_ref.csv") == std::string::npos) {
+      // A free-air motion (not a reference with the table lowered): the tool tip stays above the table.
+      EXPECT_EQ(events, 0);
+      for (const Frame& f : rec.frames) ASSERT_GT(f.p[2], 0.02) << e.file << " t = " << f.t;
+    }
+    kinds.insert(e.kind);
+  }
+  EXPECT_EQ(kinds.size(), 5U);
+  // manifest.json lists the same recordings, and nothing else was written but CSVs.
+  const nlohmann::json j = nlohmann::json::parse(readFile(dir / "manifest.json"));
+  EXPECT_EQ(j["name"], "paper");
+  ASSERT_EQ(j["recordings"].size(), m.recordings.size());
+  for (std::size_t i = 0; i < m.recordings.size(); ++i) {
+    EXPECT_EQ(j["recordings"][i]["file"], m.recordings[i].file);
+    EXPECT_EQ(j["recordings"][i]["split"], m.recordings[i].split);
+    EXPECT_EQ(j["recordings"][i]["contacts"], m.recordings[i].contacts);
+  }
+  std::size_t files = 0;
+  for (const auto& f : fs::directory_iterator(dir)) {
+    const std::string ext = f.path().extension().string();
+    EXPECT_TRUE(ext == ".csv" || f.path().filename() == "manifest.json") << f.path();
+    files += ext == ".csv" ? 1 : 0;
+  }
+  EXPECT_EQ(files, m.recordings.size());
+  // One progress line per recording.
+  const std::string p = progress.str();
+  EXPECT_EQ(static_cast<std::size_t>(std::count(p.begin(), p.end(), '\n')), m.recordings.size());
+  fs::remove_all(dir);
+}
+
+TEST(BuildDataset, SameSeedGivesIdenticalBytes) {
+  const fs::path a = freshDir("det_a"), b = freshDir("det_b");
+  DatasetOptions o;
+  o.limit = 1;
+  o.duration_scale = 0.25;
+  o.threads = 2;
+  std::ostringstream sink;
+  const DatasetManifest ma = buildDataset(DatasetKind::kPainting, a, o, sink);
+  o.threads = 1;  // a different thread count must not matter
+  const DatasetManifest mb = buildDataset(DatasetKind::kPainting, b, o, sink);
+  ASSERT_EQ(ma.recordings.size(), mb.recordings.size());
+  ASSERT_GE(ma.recordings.size(), 4U);
+  for (const DatasetEntry& e : ma.recordings) {
+    const std::string x = readFile(a / e.file);
+    EXPECT_FALSE(x.empty());
+    EXPECT_EQ(x, readFile(b / e.file)) << e.file;
+    const Recording rec = readRecordingCsv(a / e.file);
+    EXPECT_NEAR(rec.frames.back().t, rec.sampleRateHz() > 0 ? std::stod(rec.meta("duration_s").value()) : 0, 0.01);
+  }
+  EXPECT_EQ(readFile(a / "manifest.json"), readFile(b / "manifest.json"));
+  // The parallel runner writes exactly what runScenario gives for the same scenario.
+  const auto plan = datasetPlan(DatasetKind::kPainting, o);
+  std::ostringstream direct;
+  writeRecordingCsv(runScenario(plan.back().scenario), direct);
+  EXPECT_EQ(readFile(a / (plan.back().scenario.name + ".csv")), direct.str());
+  fs::remove_all(a);
+  fs::remove_all(b);
+}
+
+TEST(BuildDataset, FailsWithErrorWhenTheDirectoryCannotBeCreated) {
+  const fs::path file = freshDir("not_a_dir");
+  std::ofstream(file) << "x";
+  DatasetOptions o;
+  o.limit = 1;
+  o.duration_scale = 0.05;
+  std::ostringstream sink;
+  EXPECT_THROW(buildDataset(DatasetKind::kPaper, file / "sub", o, sink), Error);
+  fs::remove_all(file);
+}
+
+}  // namespace
+}  // namespace cep::sim
