@@ -828,49 +828,6 @@ std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
   return out;
 }
 
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
-  return std::string(buf, r.ptr);
-}
-
-// Runs a scenario as runScenario does, with the model compilation under a mutex.
-Recording runGuarded(const Scenario& s, std::mutex& compile_mutex) {
-  std::unique_ptr<Twin> twin;
-  {
-    const std::lock_guard<std::mutex> lock(compile_mutex);
-    twin = std::make_unique<Twin>(s);
-  }
-  Recording rec;
-  rec.channels = twin->channels();
-  const auto n = static_cast<std::size_t>(std::ceil(s.duration_s * twin->sampleRateHz()));
-  rec.frames.reserve(n);
-  rec.labels.reserve(n);
-  rec.events.reserve(n);
-  rec.contact_force.reserve(n);
-  int contacts = 0;
-  while (twin->running()) {
-    rec.frames.push_back(twin->readFrame());
-    const GroundTruth& gt = twin->groundTruth();
-    rec.labels.push_back(gt.label);
-    rec.events.push_back(gt.event);
-    rec.contact_force.push_back(gt.contact_force_n);
-    contacts = std::max(contacts, gt.event);
-  }
-  const double rate = twin->sampleRateHz();
-  twin.reset();
-  // The metadata of runScenario (which cannot be used here: it compiles without the lock).
-  rec.setMeta("robot", s.robot);
-  rec.setMeta("task", s.task);
-  rec.setMeta("kind", s.kind);
-  rec.setMeta("sample_rate_hz", shortest(rate));
-  rec.setMeta("contacts", std::to_string(contacts));
-  if (!s.reference.empty()) rec.setMeta("reference", s.reference);
-  rec.setMeta("seed", std::to_string(s.seed));
-  rec.setMeta("duration_s", shortest(s.duration_s));
-  rec.setMeta("scenario", s.name);
-  return rec;
-}
 
 void writeTextAtomic(const std::filesystem::path& path, const std::string& text) {
   const std::filesystem::path tmp = path.string() + ".tmp";
@@ -918,7 +875,7 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
   unsigned threads = options.threads != 0 ? options.threads : std::max(1U, std::thread::hardware_concurrency());
   threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(1, recs.size())));
 
-  std::mutex compile_mutex, progress_mutex;
+  std::mutex progress_mutex;
   std::atomic<std::size_t> next{0}, done{0};
   std::atomic<bool> failed{false};
   std::exception_ptr error;
@@ -930,7 +887,7 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
       try {
         const auto t0 = std::chrono::steady_clock::now();
         const Scenario& s = recs[i].scenario;
-        const Recording rec = runGuarded(s, compile_mutex);
+        const Recording rec = runScenario(s);
         writeRecordingCsv(rec, out / (s.name + ".csv"));
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         recorded[i] = std::stoi(rec.meta("contacts").value_or("0"));

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <locale>
 #include <memory>
+#include <mutex>
 #include <sstream>
 
 #include "cep/core/error.hpp"
@@ -188,6 +189,10 @@ std::string buildMjcf(const Scenario& s, const MjcfOptions& options) {
 }
 
 mjModel_* compileMjcf(const std::string& xml) {
+  // MuJoCo 2.2 does not promise that its XML compiler is reentrant; datasets build twins
+  // on several threads, so compilation is serialised here (stepping is per mjData, safe).
+  static std::mutex compile_mutex;
+  const std::lock_guard<std::mutex> lock(compile_mutex);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
   const char* name = "cep_twin.xml";

@@ -403,6 +403,30 @@ Vec3 Twin::toolTipPosition() const noexcept {
   return {p[0], p[1], p[2]};
 }
 
+void bridgeEventGaps(Recording& rec) {
+  // The streaming ground truth keeps an event's id across contact gaps shorter than
+  // kEventGapS but must write 0 while the gap is open; offline the gap is known to be
+  // part of the event, so it gets the id (and the label, when both sides agree).
+  std::size_t i = 0;
+  const std::size_t n = rec.events.size();
+  while (i < n) {
+    if (rec.events[i] == 0 || i + 1 >= n || rec.events[i + 1] != 0) {
+      ++i;
+      continue;
+    }
+    std::size_t j = i + 1;
+    while (j < n && rec.events[j] == 0) ++j;
+    if (j < n && rec.events[j] == rec.events[i]) {
+      const bool same_label = rec.labels.empty() || rec.labels[i] == rec.labels[j];
+      for (std::size_t k = i + 1; k < j; ++k) {
+        rec.events[k] = rec.events[i];
+        if (same_label && !rec.labels.empty()) rec.labels[k] = rec.labels[i];
+      }
+    }
+    i = j;
+  }
+}
+
 Recording runScenario(const Scenario& scenario) {
   Twin twin(scenario);
   Recording rec;
@@ -421,6 +445,7 @@ Recording runScenario(const Scenario& scenario) {
     rec.contact_force.push_back(gt.contact_force_n);
     contacts = std::max(contacts, gt.event);
   }
+  bridgeEventGaps(rec);
   rec.setMeta("robot", scenario.robot);
   rec.setMeta("task", scenario.task);
   rec.setMeta("kind", scenario.kind);

@@ -416,3 +416,24 @@ TEST(TwinCli, RunWritesAReadableRecordingAndRejectsBadScenariosWithExitCode2) {
 
 }  // namespace
 }  // namespace cep::sim
+
+namespace cep::sim {
+namespace {
+
+TEST(TwinGroundTruth, BridgeEventGapsJoinsShortBreaksOfOneEvent) {
+  Recording r;
+  r.frames.resize(12);
+  r.events = {0, 1, 1, 0, 0, 1, 0, 2, 0, 3, 0, 0};
+  r.labels.assign(12, ContactClass::kNone);
+  for (std::size_t i : {1u, 2u, 5u}) r.labels[i] = ContactClass::kTaskContact;
+  r.labels[7] = ContactClass::kCollision;
+  r.labels[9] = ContactClass::kControlContact;
+  bridgeEventGaps(r);
+  const std::vector<int> expected{0, 1, 1, 1, 1, 1, 0, 2, 0, 3, 0, 0};
+  EXPECT_EQ(r.events, expected);                       // 1's gap bridged; 2 -> 3 is a new event
+  EXPECT_EQ(r.labels[3], ContactClass::kTaskContact);  // the gap takes the event's label
+  EXPECT_EQ(r.labels[8], ContactClass::kNone);
+}
+
+}  // namespace
+}  // namespace cep::sim

@@ -80,4 +80,9 @@ class Twin final : public RobotInterface {
 /// (number of events), reference (if set), seed, duration_s, scenario. Throws as Twin.
 Recording runScenario(const Scenario& scenario);
 
+/// Gives the samples of a short contact gap inside one event (0 between two runs of the same
+/// id) that event's id, and its label when the label is the same on both sides. runScenario
+/// applies it; it is exposed for tests.
+void bridgeEventGaps(Recording& recording);
+
 }  // namespace cep::sim
