@@ -436,7 +436,9 @@ void paperCollisions(Rng& rng, std::uint64_t seed, std::vector<Plan>& out) {
 }
 
 // Pressing, sliding and box pushing with the stylus; optionally hand interactions (mixed).
-Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
+// varied: every other press comes down in one quick, moving approach (the tip still travelling
+// sideways and down when it lands) and is held only briefly, as a quick stamping press.
+Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, bool varied = true) {
   Plan p;
   p.s = base(name, name, "task_contact", seed);
   p.group = "task_contact/press";
@@ -444,21 +446,40 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
   for (int k = 0; k < n; ++k) {
     const double x = rng.uniform(0.40, 0.65), y = rng.uniform(-0.3, 0.3);
     const double depth = rng.uniform(0.004, 0.008);
+    if (varied && k % 2 == 1) {
+      // The approach starts 4-7 cm to the side, within the comfortable reach (0.44-0.68 m).
+      double ax = 0.0, ay = 0.0;
+      do {
+        const double a = rng.uniform(-kPi, kPi), off = rng.uniform(0.04, 0.07);
+        ax = x - off * std::cos(a);
+        ay = y - off * std::sin(a);
+      } while (std::hypot(ax, ay) < 0.44 || std::hypot(ax, ay) > 0.68);
+      path.to(toolDown(ax, ay, 0.03), k == 0 ? 1.5 : 0.8);
+      const double t0 = path.now();
+      path.to(toolDown(x, y, -depth), rng.uniform(0.3, 0.45));
+      path.hold(rng.uniform(0.1, 0.5));
+      path.to(toolDown(x, y, 0.04), 0.4);
+      p.contacts.emplace_back(t0, path.now());
+      continue;
+    }
     path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
     path.to(toolDown(x, y, 0.005), 0.6);
     const double t0 = path.now();
-    path.to(toolDown(x, y, -depth), 1.0);
-    path.hold(rng.uniform(0.6, 1.4));
+    path.to(toolDown(x, y, -depth), varied ? rng.uniform(0.5, 1.0) : 1.0);
+    path.hold(varied ? rng.uniform(0.2, 1.2) : rng.uniform(0.6, 1.4));
     path.to(toolDown(x, y, 0.04), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
   finish(p.s, path);
-  p.s.description = "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top.";
+  p.s.description = varied ? "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top; "
+                             "every other press is a quick one landing from a moving approach."
+                           : "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top.";
   return p;
 }
 
-Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
+// varied: every other stroke lands while moving along the stroke and runs about three times faster.
+Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, bool varied = true) {
   Plan p;
   p.s = base(name, name, "task_contact", seed);
   p.group = "task_contact/slide";
@@ -474,8 +495,19 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
       dx = std::cos(ang);
       dy = std::sin(ang);
     } while (std::hypot(x + dx * len, y + dy * len) < 0.44 || std::hypot(x + dx * len, y + dy * len) > 0.68 ||
-             std::abs(y + dy * len) > 0.35 || std::hypot(x, y) > 0.68 || std::hypot(x, y) < 0.44);
+             std::abs(y + dy * len) > 0.35 || std::hypot(x, y) > 0.68 || std::hypot(x, y) < 0.44 ||
+             std::hypot(x - dx * 0.06, y - dy * 0.06) < 0.42 || std::hypot(x - dx * 0.06, y - dy * 0.06) > 0.7);
     const double depth = rng.uniform(0.004, 0.008);
+    if (varied && k % 2 == 0) {
+      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015), k == 0 ? 1.5 : 0.8);
+      const double t0 = path.now();
+      path.to(toolDown(x, y, -depth), rng.uniform(0.25, 0.35));
+      const double seg = rng.uniform(0.15, 0.25);
+      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depth), seg);
+      path.to(toolDown(x + dx * len, y + dy * len, 0.04), 0.5);
+      p.contacts.emplace_back(t0, path.now());
+      continue;
+    }
     path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
     path.to(toolDown(x, y, 0.005), 0.6);
     const double t0 = path.now();
@@ -486,7 +518,9 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n) {
   }
   path.to(kHomeQ, 1.3);
   finish(p.s, path);
-  p.s.description = "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top.";
+  p.s.description = varied ? "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top; every "
+                             "other stroke lands while moving and runs at about 0.2 m/s."
+                           : "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top.";
   return p;
 }
 
@@ -513,9 +547,10 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     path.to(toolDown(sx, sy, 2 * h + 0.06), k == 0 ? 1.5 : 1.0);
     path.to(toolDown(sx, sy, 0.015), 0.8);
     const double t0 = path.now();
+    const double seg = k % 2 == 0 ? rng.uniform(0.25, 0.4) : 0.6;  // faster pushes along the same path
     for (int s = 1; s <= 3; ++s) {
       const double f = (0.04 + push) * s / 3;
-      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015), 0.6);
+      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015), seg);
     }
     path.hold(0.2);
     const double f = 0.04 + push;
@@ -540,34 +575,100 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
     p.group = "free_air";
     out.push_back(p);
   }
-  // Control contacts: 9 recordings on the first 9 free-air motions, 4 hand interactions each,
-  // every body (link1..7, gripper, tool) and every type, all directions.
+  // Control contacts: 9 recordings on the first 9 free-air motions, each with two waypoint
+  // pauses (dwell) added, as a robot that waits for its operator; 4 hand interactions each:
+  // two timed into the pauses (where people grab a waiting arm: tool, gripper, elbow; random
+  // directions) and two during motion (every body in turn: link1..7, gripper, tool; a hand
+  // holding the moving arm back, against the point's velocity), every type. Each has its own
+  // free-air reference of the same (paused) trajectory.
   const std::array<InteractionType, 4> types{InteractionType::kPush, InteractionType::kPull, InteractionType::kTap,
                                              InteractionType::kGuide};
-  std::size_t body_counter = 0;
+  const std::array<const char*, 4> grab_bodies{"tool", "gripper", "link4", "tool"};
+  std::size_t body_counter = 0, grab_counter = 0;
+  std::vector<Plan> controls;
   for (std::size_t k = 0; k < 9; ++k) {
     const Plan& ref = out[k];
     Plan p;
     p.s = ref.s;
     p.s.name = "control_" + std::string("0") + std::to_string(k + 1);
+    p.s.task = p.s.name;
     p.s.kind = "control_contact";
-    p.s.reference = ref.s.name;
+    p.s.reference = p.s.name + "_ref";
     p.s.seed = mix(seed + 200 + k);
     p.group = "control_contact";
-    const double slot = (p.s.duration_s - 0.8) / 4.0;
-    for (int j = 0; j < 4; ++j) {
-      const std::string body(kInteractionBodies[body_counter++ % kInteractionBodies.size()]);
-      const InteractionType t = types[(k + static_cast<std::size_t>(j)) % types.size()];
-      const double start = 0.4 + slot * j + rng.uniform(0.0, 0.25 * slot);
-      const double max_len = 0.4 + slot * (j + 1) - 0.35 - start;
+    // Dwell at two interior waypoints (about 1/3 and 2/3 along the motion).
+    std::vector<Waypoint> w = ref.s.trajectory;
+    const std::size_t n = w.size();
+    const std::size_t i1 = std::max<std::size_t>(1, n / 3), i2 = std::max(i1 + 1, (2 * n) / 3);
+    for (std::size_t i : {i2, i1}) {  // the later one first: indices stay valid
+      if (i + 1 >= n) continue;
+      const double dwell = std::round(rng.uniform(1.3, 2.4) * 100) / 100;
+      Waypoint d = w[i];
+      d.t_s += dwell;
+      for (std::size_t m = i + 1; m < w.size(); ++m) w[m].t_s += dwell;
+      w.insert(w.begin() + static_cast<std::ptrdiff_t>(i) + 1, d);
+    }
+    p.s.trajectory = w;
+    p.s.duration_s = std::ceil((w.back().t_s + 0.6) * 10.0) / 10.0;
+    // Time windows: the pauses (a repeated waypoint is an exact pause) and the motion between.
+    std::vector<std::pair<Interval, bool>> windows;  // window, is a pause
+    double free_from = 0.4;
+    for (std::size_t m = 0; m + 1 < w.size(); ++m) {
+      if (w[m + 1].q_rad != w[m].q_rad || w[m + 1].t_s - w[m].t_s < 1.0) continue;
+      const Interval pause{w[m].t_s, w[m + 1].t_s};
+      if (pause.first - 0.35 - free_from >= 0.65) windows.push_back({{free_from, pause.first - 0.35}, false});
+      windows.push_back({pause, true});
+      free_from = pause.second + 0.35;
+    }
+    if (w.back().t_s - 0.2 - free_from >= 0.65) windows.push_back({{free_from, w.back().t_s - 0.2}, false});
+    // Two pauses and the first motion windows, 4 in all, in time order.
+    std::size_t n_pause = 0, n_motion = 0;
+    for (const auto& [win, is_pause] : windows) n_pause += is_pause ? 1 : 0;
+    const std::size_t motion_quota = 4 - std::min<std::size_t>(2, n_pause);
+    const Trajectory traj(w);
+    // World position of a body's interaction point (approximately: the body origin, the gripper
+    // centre or the middle of the tool) at time t.
+    auto bodyPoint = [&](const std::string& body, double t) {
+      const ArmPoints a = forward(traj.at(t).q, kStylusLen);
+      if (body == "gripper") return a.gripper;
+      if (body == "tool") return a.tool_mid;
+      return a.link[static_cast<std::size_t>(body[4] - '1')];
+    };
+    int j = 0;
+    for (const auto& [win, is_pause] : windows) {
+      if (!is_pause && n_motion >= motion_quota) continue;
+      if (!is_pause) ++n_motion;
+      const InteractionType t = types[(k + static_cast<std::size_t>(j++)) % types.size()];
+      const double len = win.second - win.first;
+      const std::string body =
+          is_pause ? std::string(grab_bodies[grab_counter++ % grab_bodies.size()])
+                   : std::string(kInteractionBodies[body_counter++ % kInteractionBodies.size()]);
+      const double start = is_pause ? win.first + rng.uniform(0.05, 0.25) : win.first + rng.uniform(0.0, 0.25 * len);
+      const double max_len = win.second - (is_pause ? 0.05 : 0.0) - start;
       Interaction i = randomInteraction(rng, t, body, std::round(start * 100) / 100, max_len);
-      i.duration_s = std::round(i.duration_s * 100) / 100;
+      i.duration_s = std::round(std::min(i.duration_s, max_len) * 100) / 100;
+      if (!is_pause && body != "link1") {
+        // A hand that holds the moving arm back: the force against the point's velocity
+        // shortly after onset (when the point moves faster than 0.1 m/s there).
+        const double tv = i.start_s + std::min(0.2, 0.5 * i.duration_s);
+        const Vec3 d = add(bodyPoint(body, tv + 0.01), scale(bodyPoint(body, tv), -1.0));
+        const double v = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / 0.01;
+        if (v > 0.1) {
+          const double sgn = i.type == InteractionType::kPull ? 1.0 : -1.0;
+          i.direction = scale(d, sgn / (v * 0.01));
+        }
+      }
       i.rise_s = std::min(std::round(i.rise_s * 1000) / 1000, i.duration_s / 2);
       p.s.interactions.push_back(i);
       p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
     }
-    p.s.description = "Hand interactions (pushes, pulls, taps, guiding) during " + ref.s.name + ".";
+    p.s.description = "Hand interactions (pushes, pulls, taps, guiding) during " + ref.s.name +
+                      " with two waypoint pauses, two of them while the arm waits.";
+    controls.push_back(p);
+  }
+  for (const Plan& p : controls) {
     out.push_back(p);
+    out.push_back(referenceOf(p, mix(p.s.seed + 1)));
   }
   paperCollisions(rng, seed, out);
   // Task contacts: 3 pressing, 3 sliding, 2 box pushing recordings, 3 events each.
@@ -579,7 +680,8 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
   for (int k = 0; k < 2; ++k) tasks.push_back(pushTask(rng, "push_0" + std::to_string(k + 1), mix(seed + 320 + k)));
   // Combined task + control: a hand force during a press/slide, and one in free air.
   for (int k = 0; k < 2; ++k) {
-    Plan p = k == 0 ? pressTask(rng, "mixed_01", mix(seed + 330), 3) : slideTask(rng, "mixed_02", mix(seed + 331), 3);
+    Plan p = k == 0 ? pressTask(rng, "mixed_01", mix(seed + 330), 3, false)
+                    : slideTask(rng, "mixed_02", mix(seed + 331), 3, false);
     p.s.kind = "mixed";
     p.group = "mixed";
     // During the second contact: a downward or sideways hand force on the tool or gripper.
