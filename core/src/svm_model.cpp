@@ -156,6 +156,24 @@ void checkParameter(Problem& problem, const Parameter& parameter, const std::str
   }
 }
 
+/// A checked training set and parameters in libsvm's form, ready for svm_train or
+/// svm_cross_validation (libsvm's output silenced, its std::rand seeded). Not copyable:
+/// libsvm's structures point into it.
+struct LibsvmJob {
+  bool checked;
+  Parameter parameter;
+  Problem problem;
+
+  LibsvmJob(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params, const std::string& where)
+      : checked((checkTrainingSet(x, y, where), true)), parameter(params, y, where), problem(x, y) {
+    checkParameter(problem, parameter, where);
+    silenceLibsvm();
+    std::srand(params.seed);
+  }
+  LibsvmJob(const LibsvmJob&) = delete;
+  LibsvmJob& operator=(const LibsvmJob&) = delete;
+};
+
 struct ModelDeleter {
   void operator()(svm_model* m) const noexcept { svm_free_and_destroy_model(&m); }
 };
@@ -291,14 +309,9 @@ SvmModel::SvmModel(std::shared_ptr<const Impl> impl) noexcept : impl_(std::move(
 
 SvmModel SvmModel::train(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params) {
   const std::string where = "SvmModel::train";
-  checkTrainingSet(x, y, where);
-  const Parameter parameter(params, y, where);
-  Problem problem(x, y);
-  checkParameter(problem, parameter, where);
-  silenceLibsvm();
-  std::srand(params.seed);
-  const svm_problem prob = problem.view();
-  const std::unique_ptr<svm_model, ModelDeleter> trained(svm_train(&prob, &parameter.param));
+  LibsvmJob job(x, y, params, where);
+  const svm_problem prob = job.problem.view();
+  const std::unique_ptr<svm_model, ModelDeleter> trained(svm_train(&prob, &job.parameter.param));
   if (!trained) throw ModelError(where + ": libsvm returned no model");
   // The trained model points into `problem`; copy it out and rebuild one that owns its memory.
   return fromData(extractData(*trained, x.cols()));
@@ -342,19 +355,14 @@ void SvmModel::decisionValues(std::span<const double> x, std::span<double> out) 
 
 std::vector<int> crossValidate(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params, int folds) {
   const std::string where = "crossValidate";
-  checkTrainingSet(x, y, where);
+  LibsvmJob job(x, y, params, where);
   if (folds < 2 || static_cast<std::size_t>(folds) > x.rows()) {
     throw InvalidArgument(where + ": " + std::to_string(folds) + " folds for " + std::to_string(x.rows()) +
                           " rows; needs 2 <= folds <= rows");
   }
-  const Parameter parameter(params, y, where);
-  Problem problem(x, y);
-  checkParameter(problem, parameter, where);
-  silenceLibsvm();
-  std::srand(params.seed);
-  const svm_problem prob = problem.view();
+  const svm_problem prob = job.problem.view();
   std::vector<double> target(x.rows());
-  svm_cross_validation(&prob, &parameter.param, folds, target.data());
+  svm_cross_validation(&prob, &job.parameter.param, folds, target.data());
   std::vector<int> predicted(target.size());
   for (std::size_t i = 0; i < target.size(); ++i) predicted[i] = static_cast<int>(std::lround(target[i]));
   return predicted;
