@@ -13,11 +13,11 @@
 #include "cep/core/changepoints.hpp"
 #include "cep/core/distance_detector.hpp"
 #include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/core/threshold_detector.hpp"
-#include "csv_out.hpp"
 
 namespace cep::cli {
 namespace {
@@ -101,10 +101,10 @@ int runFeatures(const FeaturesOptions& o, std::ostream& log) {
   for (const Frame& f : rec.frames) {
     if (!fx.push(f)) continue;
     line.clear();
-    appendNumber(line, f.t);
+    appendShortest(line, f.t);
     for (double v : fx.features()) {
       line += ',';
-      appendNumber(line, v);
+      appendShortest(line, v);
     }
     out << line << '\n';
     ++rows;
@@ -201,11 +201,11 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
     f << line;
     for (std::size_t i = 0; i < rec.frames.size(); ++i) {
       line.clear();
-      appendNumber(line, rec.frames[i].t);
+      appendShortest(line, rec.frames[i].t);
       line += flags[i] ? ",1" : ",0";
       if (!distance.empty()) {
         line += ',';
-        appendNumber(line, distance[i]);
+        appendShortest(line, distance[i]);
       }
       f << line << '\n';
     }

@@ -11,6 +11,7 @@
 
 #include "cep/core/contact_event_pipeline.hpp"
 #include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
 #include "cep/core/evaluation.hpp"
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
@@ -18,7 +19,6 @@
 #include "cep/core/threshold_detector.hpp"
 #include "cep/core/training_set.hpp"
 #include "commands.hpp"
-#include "csv_out.hpp"
 
 namespace cep::cli {
 namespace {
@@ -189,12 +189,12 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
         pipeline.resumeReactions();
       }
       line.clear();
-      appendNumber(line, s.t);
+      appendShortest(line, s.t);
       line += s.detected ? ",1," : ",0,";
       line += toString(s.verdict);
       for (double p : s.probability) {
         line += ',';
-        appendNumber(line, p);
+        appendShortest(line, p);
       }
       line += ',';
       line += toString(s.command.reaction);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
 
 namespace cep {
 namespace {
@@ -86,13 +87,6 @@ std::string_view trim(std::string_view s) {
   while (!s.empty() && isBlank(s.front())) s.remove_prefix(1);
   while (!s.empty() && isBlank(s.back())) s.remove_suffix(1);
   return s;
-}
-
-/// Shortest text that reads back to exactly `v`.
-std::string formatDouble(double v) {
-  std::array<char, 32> buf{};
-  auto res = std::to_chars(buf.data(), buf.data() + buf.size(), v);
-  return std::string(buf.data(), res.ptr);
 }
 
 enum class NumberStatus { kOk, kEmpty, kNotANumber, kOutOfRange, kNaN, kInfinite };
@@ -333,13 +327,13 @@ class CsvParser {
       if (comma != std::string_view::npos) start = comma + 1;
     }
     if (!rec.frames.empty() && !(f.t > rec.frames.back().t)) {
-      fail("time does not increase: t = " + formatDouble(f.t) + " s follows t = " + formatDouble(rec.frames.back().t) +
+      fail("time does not increase: t = " + toShortest(f.t) + " s follows t = " + toShortest(rec.frames.back().t) +
            " s on line " + std::to_string(prev_row_line_));
     }
     if (rec.channels.orientation) {
       const double norm = std::sqrt(f.o[0] * f.o[0] + f.o[1] * f.o[1] + f.o[2] * f.o[2] + f.o[3] * f.o[3]);
       if (!(std::abs(norm - 1.0) <= kQuaternionNormTolerance)) {
-        fail("orientation quaternion (qw qx qy qz) is not unit norm: norm " + formatDouble(norm) +
+        fail("orientation quaternion (qw qx qy qz) is not unit norm: norm " + toShortest(norm) +
              ", expected 1 within 1e-3");
       }
     }
@@ -428,8 +422,8 @@ void validateForWrite(const Recording& r) {
       throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": " + withoutPrefix(e.what()));
     }
     if (i > 0 && !(f.t > r.frames[i - 1].t)) {
-      throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": time t = " + formatDouble(f.t) +
-                            " s does not exceed the previous t = " + formatDouble(r.frames[i - 1].t) + " s");
+      throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": time t = " + toShortest(f.t) +
+                            " s does not exceed the previous t = " + toShortest(r.frames[i - 1].t) + " s");
     }
     if (!r.events.empty() && r.events[i] < 0) {
       throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": event id " +
@@ -437,7 +431,7 @@ void validateForWrite(const Recording& r) {
     }
     if (!r.contact_force.empty() && !(std::isfinite(r.contact_force[i]) && r.contact_force[i] >= 0.0)) {
       throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": contact_force " +
-                            formatDouble(r.contact_force[i]) + " is not a finite non-negative number");
+                            toShortest(r.contact_force[i]) + " is not a finite non-negative number");
     }
   }
 }
@@ -478,10 +472,7 @@ void emitCsv(const Recording& r, Sink&& sink) {
   buf += '\n';
 
   std::array<char, 32> num{};
-  const auto appendNumber = [&](double v) {
-    const auto res = std::to_chars(num.data(), num.data() + num.size(), v);
-    buf.append(num.data(), res.ptr);
-  };
+  const auto appendNumber = [&](double v) { appendShortest(buf, v); };
   for (std::size_t i = 0; i < r.frames.size(); ++i) {
     const Frame& f = r.frames[i];
     for (std::size_t k = 0; k < cols.size(); ++k) {

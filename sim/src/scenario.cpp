@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
 #include "cep/sim/trajectory.hpp"
 
 namespace cep::sim {
@@ -55,11 +56,6 @@ std::string child(const std::string& path, std::size_t index) {
   return path + "/" + std::to_string(index);
 }
 
-std::string fmt(double v) {
-  char buf[64];
-  auto [ptr, ec] = std::to_chars(buf, buf + sizeof buf, v);
-  return ec == std::errc() ? std::string(buf, ptr) : std::string("?");
-}
 
 template <std::size_t N>
 std::string joinNames(const std::array<std::string_view, N>& names) {
@@ -460,14 +456,14 @@ class Validator {
   [[noreturn]] void fail(const std::string& path, const std::string& message) const { throwAt(source_, path, message); }
 
   static std::string describe(const Range& r) {
-    std::string out = (r.lo_open ? "(" : "[") + fmt(r.lo) + ", " + fmt(r.hi) + (r.hi_open ? ")" : "]");
+    std::string out = (r.lo_open ? "(" : "[") + toShortest(r.lo) + ", " + toShortest(r.hi) + (r.hi_open ? ")" : "]");
     if (!r.unit.empty()) out += " " + std::string(r.unit);
     return out;
   }
 
   void check(const std::string& path, double v, const Range& r) const {
     const bool ok = std::isfinite(v) && (r.lo_open ? v > r.lo : v >= r.lo) && (r.hi_open ? v < r.hi : v <= r.hi);
-    if (!ok) fail(path, "must be in " + describe(r) + ", got " + fmt(v));
+    if (!ok) fail(path, "must be in " + describe(r) + ", got " + toShortest(v));
   }
 
   template <std::size_t N>
@@ -503,21 +499,21 @@ void validateTrajectory(const Scenario& s, const Validator& v) {
     const std::string p = child("/trajectory", i);
     const double t = wps[i].t_s;
     if (i == 0) {
-      if (t != 0.0) v.fail(child(p, "t_s"), "the first waypoint must be at t = 0, got " + fmt(t));
+      if (t != 0.0) v.fail(child(p, "t_s"), "the first waypoint must be at t = 0, got " + toShortest(t));
     } else {
       v.check(child(p, "t_s"), t, closed(0.0, kMaxDurationS, "s"));
       if (!(t > wps[i - 1].t_s)) {
-        v.fail(child(p, "t_s"), "waypoint times must strictly increase: " + fmt(t) + " s is not after " +
-                                    fmt(wps[i - 1].t_s) + " s of waypoint " + std::to_string(i - 1));
+        v.fail(child(p, "t_s"), "waypoint times must strictly increase: " + toShortest(t) + " s is not after " +
+                                    toShortest(wps[i - 1].t_s) + " s of waypoint " + std::to_string(i - 1));
       }
     }
     for (std::size_t j = 0; j < kJointCount; ++j) {
       const double lim = kJointLimitRad[j];
       const double q = wps[i].q_rad[j];
       if (!std::isfinite(q) || std::abs(q) > lim) {
-        v.fail(child(child(p, "q_rad"), j), "joint " + std::to_string(j + 1) + " must be in [" + fmt(-lim) + ", " +
-                                                fmt(lim) + "] rad (±" + (j % 2 == 0 ? "170" : "120") + "°), got " +
-                                                fmt(q));
+        v.fail(child(child(p, "q_rad"), j), "joint " + std::to_string(j + 1) + " must be in [" + toShortest(-lim) + ", " +
+                                                toShortest(lim) + "] rad (±" + (j % 2 == 0 ? "170" : "120") + "°), got " +
+                                                toShortest(q));
       }
     }
   }
@@ -536,9 +532,9 @@ void validateTrajectory(const Scenario& s, const Validator& v) {
     for (std::size_t j = 0; j < kJointCount; ++j) {
       if (peak[j] > kJointSpeedLimitRadPerS[j]) {
         v.fail(child(child("/trajectory", k + 1), "t_s"),
-               "joint " + std::to_string(j + 1) + " would reach " + fmt(std::round(peak[j] * 1000.0) / 1000.0) +
+               "joint " + std::to_string(j + 1) + " would reach " + toShortest(std::round(peak[j] * 1000.0) / 1000.0) +
                    " rad/s between waypoints " + std::to_string(k) + " and " + std::to_string(k + 1) +
-                   ", beyond the arm's limit of " + fmt(std::round(kJointSpeedLimitRadPerS[j] * 1000.0) / 1000.0) +
+                   ", beyond the arm's limit of " + toShortest(std::round(kJointSpeedLimitRadPerS[j] * 1000.0) / 1000.0) +
                    " rad/s: give the segment more time");
       }
     }
@@ -573,8 +569,8 @@ void validateInteraction(const Scenario& s, const Interaction& in, const std::st
     v.check(child(p, "rise_s"), in.rise_s, leftOpen(0.0, 0.5 * in.duration_s, "s (at most half of duration_s)"));
   }
   if (in.start_s + in.duration_s > s.duration_s * (1.0 + kSlack)) {
-    v.fail(durp, "the interaction ends at " + fmt(in.start_s + in.duration_s) +
-                     " s, after the end of the scenario (/duration_s = " + fmt(s.duration_s) + " s)");
+    v.fail(durp, "the interaction ends at " + toShortest(in.start_s + in.duration_s) +
+                     " s, after the end of the scenario (/duration_s = " + toShortest(s.duration_s) + " s)");
   }
 }
 
@@ -615,8 +611,8 @@ void validateScenario(const Scenario& s, const std::string& source) {
           leftOpen(0.0, c.physics_rate_hz, "Hz (/controller/physics_rate_hz)"));
   const double ratio = c.physics_rate_hz / sp.sample_rate_hz;
   if (std::abs(ratio - std::round(ratio)) > kSlack * ratio) {
-    v.fail("/sensing/sample_rate_hz", "/controller/physics_rate_hz (" + fmt(c.physics_rate_hz) +
-                                          " Hz) must be an integer multiple of it, got " + fmt(sp.sample_rate_hz) +
+    v.fail("/sensing/sample_rate_hz", "/controller/physics_rate_hz (" + toShortest(c.physics_rate_hz) +
+                                          " Hz) must be an integer multiple of it, got " + toShortest(sp.sample_rate_hz) +
                                           " Hz");
   }
   const double nyquist = 0.5 * c.physics_rate_hz;

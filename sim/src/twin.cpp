@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
 #include "cep/sim/mjcf_builder.hpp"
 #include "cep/sim/sensing.hpp"
 #include "cep/sim/trajectory.hpp"
@@ -34,11 +35,6 @@ int requireId(const mjModel* m, int type, const std::string& name) {
   return id;
 }
 
-std::string shortest(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof(buf), v);
-  return std::string(buf, r.ptr);
-}
 
 Vec3 unitRandom(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);
@@ -336,7 +332,7 @@ struct Twin::Impl {
     bool diverged = d->warning[mjWARN_BADQACC].number > 0 || d->warning[mjWARN_BADQVEL].number > 0 ||
                     d->warning[mjWARN_BADQPOS].number > 0;
     for (int i = 0; i < m->nq; ++i) diverged = diverged || !std::isfinite(d->qpos[i]);
-    if (diverged) throw Error("twin: the simulation diverged at t = " + shortest(d->time) + " s");
+    if (diverged) throw Error("twin: the simulation diverged at t = " + toShortest(d->time) + " s");
     mj_kinematics(m, d);
     Frame fr;
     fr.t = static_cast<double>(++frame_count) / s.sensing.sample_rate_hz;  // no accumulated rounding
@@ -449,11 +445,11 @@ Recording runScenario(const Scenario& scenario) {
   rec.setMeta("robot", scenario.robot);
   rec.setMeta("task", scenario.task);
   rec.setMeta("kind", scenario.kind);
-  rec.setMeta("sample_rate_hz", shortest(twin.sampleRateHz()));
+  rec.setMeta("sample_rate_hz", toShortest(twin.sampleRateHz()));
   rec.setMeta("contacts", std::to_string(contacts));
   if (!scenario.reference.empty()) rec.setMeta("reference", scenario.reference);
   rec.setMeta("seed", std::to_string(scenario.seed));
-  rec.setMeta("duration_s", shortest(scenario.duration_s));
+  rec.setMeta("duration_s", toShortest(scenario.duration_s));
   rec.setMeta("scenario", scenario.name);
   return rec;
 }
