@@ -63,6 +63,22 @@ ForceRise riseOver(const Recording& r, std::size_t begin, std::size_t end, doubl
   return out;
 }
 
+/// One past the first peak of f over [from, end): the first running maximum m after which f
+/// falls below (1 - drop) * f[m] before it exceeds f[m]; `end` when there is no such peak (the
+/// force only rises, or its dips are shallower than `drop`).
+std::size_t firstPeakEnd(const std::vector<double>& f, std::size_t from, std::size_t end, double drop) {
+  if (from >= end) return end;
+  std::size_t m = from;
+  for (std::size_t i = from + 1; i < end; ++i) {
+    if (f[i] > f[m]) {
+      m = i;
+    } else if (f[i] < (1.0 - drop) * f[m]) {
+      return m + 1;
+    }
+  }
+  return end;
+}
+
 }  // namespace
 
 std::vector<TrueContactEvent> trueContactEvents(const Recording& r, std::size_t merge_gap) {
@@ -173,6 +189,9 @@ std::vector<EventStats> eventStats(const Recording& r, std::size_t recording_ind
   if (!(options.impact_window_s > 0.0) || !std::isfinite(options.impact_window_s)) {
     throw InvalidArgument("event statistics: impact_window_s must be a positive number of seconds");
   }
+  if (!(options.impact_peak_drop > 0.0 && options.impact_peak_drop < 1.0)) {
+    throw InvalidArgument("event statistics: impact_peak_drop must be in (0, 1)");
+  }
   const auto events = trueContactEvents(r, options.merge_gap);
   std::vector<EventStats> out;
   if (events.empty()) return out;
@@ -207,8 +226,9 @@ std::vector<EventStats> eventStats(const Recording& r, std::size_t recording_ind
       st.rise_10_90_s = whole.rise_10_90;
       const std::size_t onset = eventOnset(r, e, options.onset_force_n);
       const auto n_impact = static_cast<std::size_t>(std::ceil(options.impact_window_s * rate - 1e-9));
+      const std::size_t impact_end = std::min(e.end, onset + std::max<std::size_t>(n_impact, 1));
       const ForceRise impact =
-          riseOver(r, e.begin, std::min(e.end, onset + std::max<std::size_t>(n_impact, 1)), options.onset_force_n);
+          riseOver(r, e.begin, firstPeakEnd(cf, onset, impact_end, options.impact_peak_drop), options.onset_force_n);
       st.impact_peak_force_n = impact.peak;
       st.impact_rise_onset_to_peak_s = impact.onset_to_peak;
       st.impact_rise_10_90_s = impact.rise_10_90;

@@ -36,6 +36,10 @@ constexpr Joints kJointDamping{0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05};    // modell
 constexpr double kGripperLength = 0.07;                                // flange to the gripper's tool mount [m]
 constexpr double kGripperRadius = 0.045;                               // [m]
 constexpr double kTissueReferenceMass = 4.0;  // effective robot mass at a dummy contact, for solref [kg]
+// The tissue's impedance (solimp) grows from 0.01 at the first touch to 0.95 at 8 mm of
+// penetration: the contact stiffens as it is compressed (Hunt-Crossley-like), so the damping
+// force does not jump at the touch.
+constexpr double kTissueImpedanceMax = 0.95;
 
 void requirePositive(double v, const char* what) {
   if (!(v > 0.0) || !std::isfinite(v))
@@ -105,11 +109,14 @@ void writeWorld(std::ostream& o, const Scenario& s) {
     requirePositive(d.tissue_damping_ratio, "dummy tissue damping ratio");
     // MuJoCo's (timeconst, dampratio) contact: stiffness ~ m_eff / timeconst^2 for the effective
     // mass m_eff at the contact; kTissueReferenceMass stands for the arm's.
-    const double tc = std::max(0.002, std::sqrt(kTissueReferenceMass / d.tissue_stiffness_n_per_m));
+    // MuJoCo's reference dynamics are a' = -b v - k r with k = 1/(dmax tc zeta)^2, b = 2/(dmax tc):
+    // tc = sqrt(m_eff / K) / (dmax zeta) gives the stiffness K and damping ratio zeta asked for.
+    const double tc = std::max(0.002, std::sqrt(kTissueReferenceMass / d.tissue_stiffness_n_per_m) /
+                                          (kTissueImpedanceMax * d.tissue_damping_ratio));
     std::ostringstream soft;
     soft.imbue(std::locale::classic());
     soft << " solref=\"" << tc << ' ' << d.tissue_damping_ratio
-         << "\" solimp=\"0.02 0.95 0.02 0.5 2\" priority=\"2\" contype=\"2\" conaffinity=\"1\" friction=\"0.8 0.005 "
+         << "\" solimp=\"0.01 0.95 0.008 0.5 2\" priority=\"2\" contype=\"2\" conaffinity=\"1\" friction=\"0.8 0.005 "
             "0.0001\"";
     o << "<body name=\"dummy\" pos=\"" << d.pos_m[0] << ' ' << d.pos_m[1] << ' ' << d.pos_m[2] << "\" euler=\"0 0 "
       << d.yaw_rad << "\">\n";

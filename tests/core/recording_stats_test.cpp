@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -222,6 +223,34 @@ TEST(RecordingStats, ImpactPhaseStatisticsSeeTheFirstPeakOnly) {
   EXPECT_NEAR(*st[0].impact_rise_10_90_s, 8.0 / kRate, 1e-9);
   EventStatsOptions bad;
   bad.impact_window_s = 0.0;
+  EXPECT_THROW(eventStats(r, 0, bad), InvalidArgument);
+}
+
+TEST(RecordingStats, ImpactPeakIsTheFirstLocalMaximumNotTheClampingForce) {
+  Recording r = blankRecording(600, "collision");
+  markEvent(r, 100, 500, 1, ContactClass::kCollision);
+  // Impact: 0 -> 50 N in 10 samples (peak at 109), relaxes to 40 N (a 20 % drop), then the
+  // clamping force builds up to 120 N inside the 200 ms window (100 samples at 500 Hz).
+  for (std::size_t k = 1; k <= 10; ++k) r.contact_force[99 + k] = 5.0 * static_cast<double>(k);
+  for (std::size_t k = 1; k <= 10; ++k) r.contact_force[109 + k] = 50.0 - 1.0 * static_cast<double>(k);
+  for (std::size_t i = 120; i < 500; ++i) r.contact_force[i] = std::min(120.0, 40.0 + static_cast<double>(i - 120));
+  const auto st = eventStats(r, 0);
+  ASSERT_EQ(st.size(), 1u);
+  EXPECT_NEAR(*st[0].peak_force_n, 120.0, 1e-12);
+  EXPECT_NEAR(*st[0].impact_peak_force_n, 50.0, 1e-12);
+  // 5 N at sample 100, 45 N at sample 108.
+  EXPECT_NEAR(*st[0].impact_rise_10_90_s, 8.0 / kRate, 1e-9);
+  // A dip shallower than the 10 % threshold is no peak: 50 -> 46 N, then up again; the window
+  // maximum (onset 100 + 100 samples) counts.
+  Recording g = blankRecording(600, "collision");
+  markEvent(g, 100, 500, 1, ContactClass::kCollision);
+  for (std::size_t k = 1; k <= 10; ++k) g.contact_force[99 + k] = 5.0 * static_cast<double>(k);
+  for (std::size_t i = 110; i < 500; ++i) g.contact_force[i] = 46.0 + 0.5 * static_cast<double>(i - 110);
+  const auto sg = eventStats(g, 0);
+  ASSERT_EQ(sg.size(), 1u);
+  EXPECT_NEAR(*sg[0].impact_peak_force_n, 46.0 + 0.5 * 89.0, 1e-12);
+  EventStatsOptions bad;
+  bad.impact_peak_drop = 1.0;
   EXPECT_THROW(eventStats(r, 0, bad), InvalidArgument);
 }
 

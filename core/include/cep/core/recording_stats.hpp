@@ -16,8 +16,13 @@
 ///   precursor touch does not lengthen it).
 /// - Rise time onset→peak: from the crossing of `onset_force_n` (1 N, the onset of SPEC §7) to the
 ///   sample of the peak force.
-/// - Impact phase: the same peak and rise times over [event start, onset + impact_window_s) —
-///   the first peak of a collision, before any clamping or pushing that follows it.
+/// - Impact phase: the same peak and rise times over [event start, end of the first peak], where
+///   the first peak is the first local maximum of contact_force after the onset within
+///   [onset, onset + impact_window_s) (200 ms, the window SPEC §7 labels as collision) that is
+///   followed, still inside that window, by a drop of at least impact_peak_drop (10 %) of it
+///   before the force exceeds it again; without such a drop (a force that only builds up) the
+///   maximum over the window. This is the impact transient of a collision, not the clamping or
+///   pushing force that may build up after it.
 /// - Duration: number of event samples / sample rate [s].
 /// - Steady force: median contact_force over the middle 50 % of the event's samples
 ///   [begin + L/4, begin + 3L/4), L = event length (meaningful for task contacts).
@@ -90,7 +95,7 @@ struct EventStats {
       rise_onset_to_peak_s;  ///< onset_force_n crossing to the peak sample [s]; nullopt if the peak <= onset_force_n
   std::optional<double> rise_10_90_s;    ///< 10 % → 90 % of the peak [s]; nullopt if the peak is 0 or no column
   std::optional<double> steady_force_n;  ///< median contact_force over the middle 50 % [N]; nullopt without the column
-  /// The same three over the impact phase only: from the event start to impact_window_s after the onset.
+  /// The same three over the impact phase only: from the event start to the first peak (see the file comment).
   std::optional<double> impact_peak_force_n;
   std::optional<double> impact_rise_onset_to_peak_s;
   std::optional<double> impact_rise_10_90_s;
@@ -101,6 +106,7 @@ struct EventStatsOptions {
   double onset_force_n = 1.0;    ///< [N] force of the true onset (SPEC §7)
   std::size_t merge_gap = 0;     ///< [samples] bridge same-id gaps shorter than this (trueContactEvents)
   double impact_window_s = 0.2;  ///< [s] impact phase after the onset (SPEC §7 labels 200 ms of a collision)
+  double impact_peak_drop = 0.1;  ///< relative drop after a local maximum that makes it the first peak, in (0, 1)
 };
 
 /// Statistics of every classified true contact event of `r` (events without a class are left out).
