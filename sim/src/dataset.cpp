@@ -516,7 +516,11 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   Path path(kHomeQ);
   for (int k = 0; k < n; ++k) {
     const double x = rng.uniform(0.40, 0.65), y = rng.uniform(-0.3, 0.3);
-    const double depth = rng.uniform(0.004, 0.008);
+    // 1.5-12 mm below the top: steady press forces from a light touch (~5 N) to ~40 N.
+    const double depth = varied ? rng.uniform(0.0015, 0.012) : rng.uniform(0.004, 0.008);
+    // The tool's yaw (joint 7) differs from press to press: the wrist sees the press and its
+    // friction in another direction of its frame each time.
+    const double yaw = varied ? rng.uniform(-2.5, 2.5) : 0.0;
     if (varied && k % 2 == 1) {
       // The approach starts 4-7 cm to the side, within the comfortable reach (0.44-0.68 m).
       double ax = 0.0, ay = 0.0;
@@ -525,20 +529,26 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
         ax = x - off * std::cos(a);
         ay = y - off * std::sin(a);
       } while (std::hypot(ax, ay) < 0.44 || std::hypot(ax, ay) > 0.68);
-      path.to(toolDown(ax, ay, 0.03), k == 0 ? 1.5 : 0.8);
+      path.to(toolDown(ax, ay, 0.03, yaw), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth), rng.uniform(0.3, 0.45));
+      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.3, 0.45));
       path.hold(rng.uniform(0.1, 0.5));
-      path.to(toolDown(x, y, 0.04), 0.4);
+      path.to(toolDown(x, y, 0.04, yaw), 0.4);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
-    path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005), 0.6);
+    path.to(toolDown(x, y, 0.04, yaw), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005, yaw), 0.6);
     const double t0 = path.now();
-    path.to(toolDown(x, y, -depth), varied ? rng.uniform(0.5, 1.0) : 1.0);
-    path.hold(varied ? rng.uniform(0.2, 1.2) : rng.uniform(0.6, 1.4));
-    path.to(toolDown(x, y, 0.04), 0.6);
+    if (varied) {
+      // A force-ramped press: down to the touch, then the force is built up over 0.3-1.5 s.
+      path.to(toolDown(x, y, 0.0, yaw), 0.3);
+      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.3, 1.5));
+    } else {
+      path.to(toolDown(x, y, -depth, yaw), 1.0);
+    }
+    path.hold(varied ? rng.uniform(0.1, 2.2) : rng.uniform(0.6, 1.4));
+    path.to(toolDown(x, y, 0.04, yaw), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -568,23 +578,26 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
     } while (std::hypot(x + dx * len, y + dy * len) < 0.44 || std::hypot(x + dx * len, y + dy * len) > 0.68 ||
              std::abs(y + dy * len) > 0.35 || std::hypot(x, y) > 0.68 || std::hypot(x, y) < 0.44 ||
              std::hypot(x - dx * 0.06, y - dy * 0.06) < 0.42 || std::hypot(x - dx * 0.06, y - dy * 0.06) > 0.7);
-    const double depth = rng.uniform(0.004, 0.008);
+    const double depth = varied ? rng.uniform(0.0015, 0.01) : rng.uniform(0.004, 0.008);
+    const double yaw = varied ? rng.uniform(-2.5, 2.5) : 0.0;  // tool orientation, as for presses
+    // Varying pressure along the stroke: each quarter ends 1.5-10 mm below the top.
+    auto depthAt = [&](int s) { return varied && s > 0 ? rng.uniform(0.0015, 0.01) : depth; };
     if (varied && k % 2 == 0) {
-      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015), k == 0 ? 1.5 : 0.8);
+      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015, yaw), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth), rng.uniform(0.25, 0.35));
+      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.25, 0.35));
       const double seg = rng.uniform(0.15, 0.25);
-      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depth), seg);
-      path.to(toolDown(x + dx * len, y + dy * len, 0.04), 0.5);
+      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw), seg);
+      path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw), 0.5);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
-    path.to(toolDown(x, y, 0.04), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005), 0.6);
+    path.to(toolDown(x, y, 0.04, yaw), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005, yaw), 0.6);
     const double t0 = path.now();
-    path.to(toolDown(x, y, -depth), 0.8);
-    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depth), 0.5);
-    path.to(toolDown(x + dx * len, y + dy * len, 0.04), 0.6);
+    path.to(toolDown(x, y, -depth, yaw), varied ? rng.uniform(0.3, 1.0) : 0.8);
+    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw), 0.5);
+    path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -607,7 +620,8 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     const double h = rng.uniform(0.03, 0.045);
     b.half_size_m = {h, h, h};
     b.mass_kg = rng.uniform(0.2, 1.0);
-    b.friction = rng.uniform(0.4, 0.7);
+    b.friction = rng.uniform(0.3, 0.8);
+    const double yaw = rng.uniform(-2.5, 2.5);  // the stylus' orientation about its axis
     b.pos_m = {spots[k][0] + rng.uniform(-0.02, 0.02), spots[k][1] + rng.uniform(-0.02, 0.02), h};
     p.s.boxes.push_back(b);
     // Push away from the base or sideways, 8-12 cm past the first touch.
@@ -615,18 +629,18 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     const double dx = std::cos(ang), dy = std::sin(ang);
     const double back = h + 0.07, push = rng.uniform(0.07, 0.1);
     const double sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
-    path.to(toolDown(sx, sy, 2 * h + 0.06), k == 0 ? 1.5 : 1.0);
-    path.to(toolDown(sx, sy, 0.015), 0.8);
+    path.to(toolDown(sx, sy, 2 * h + 0.06, yaw), k == 0 ? 1.5 : 1.0);
+    path.to(toolDown(sx, sy, 0.015, yaw), 0.8);
     const double t0 = path.now();
     const double seg = k % 2 == 0 ? rng.uniform(0.25, 0.4) : 0.6;  // faster pushes along the same path
     for (int s = 1; s <= 3; ++s) {
       const double f = (0.04 + push) * s / 3;
-      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015), seg);
+      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015, yaw), seg);
     }
     path.hold(0.2);
     const double f = 0.04 + push;
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015), 0.5);
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08), 0.8);
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw), 0.5);
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw), 0.8);
     p.contacts.emplace_back(t0, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -646,10 +660,11 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
     p.group = "free_air";
     out.push_back(p);
   }
-  // Control contacts: 9 recordings on the first 9 free-air motions, each with two waypoint
-  // pauses (dwell) added, as a robot that waits for its operator; 4 hand interactions each:
-  // two timed into the pauses (where people grab a waiting arm: tool, gripper, elbow; random
-  // directions) and two during motion (every body in turn: link1..7, gripper, tool; a hand
+  // Control contacts: 9 recordings on the first 9 free-air motions, each with two slow waypoint
+  // approaches (dwell, the arm creeping forward and down) added, as a robot that waits for its
+  // operator; 4 hand interactions each: two timed into the approaches (where people grab a
+  // waiting arm: tool, gripper, forearm; holding it up or lifting it like a table press loads
+  // it, some pressing the tool down) and two during motion (every body in turn: link1..7, gripper, tool; a hand
   // holding the moving arm back, against the point's velocity), every type. Each has its own
   // free-air reference of the same (paused) trajectory.
   const std::array<InteractionType, 4> types{InteractionType::kPush, InteractionType::kPull, InteractionType::kTap,
@@ -657,6 +672,9 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
   const std::array<const char*, 4> grab_bodies{"tool", "gripper", "link4", "tool"};
   std::size_t body_counter = 0, grab_counter = 0;
   std::vector<Plan> controls;
+  // The control scenarios' own draws (creep, hand directions and forces) come from a second
+  // generator, so the main one (and the collision recordings drawn from it next) is unchanged.
+  Rng rc(mix(seed ^ 0xC0C0'7AC7ULL));
   for (std::size_t k = 0; k < 9; ++k) {
     const Plan& ref = out[k];
     Plan p;
@@ -674,8 +692,11 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
     for (std::size_t i : {i2, i1}) {  // the later one first: indices stay valid
       if (i + 1 >= n) continue;
       const double dwell = std::round(rng.uniform(1.3, 2.4) * 100) / 100;
+      // The arm does not stand still while it waits: it creeps forward and down (joint 2,
+      // 0.04-0.09 rad, 1-4 cm/s at the tool), as a slow approach the operator takes over.
       Waypoint d = w[i];
       d.t_s += dwell;
+      d.q_rad[1] += std::round(rc.uniform(0.04, 0.09) * 1000) / 1000;
       for (std::size_t m = i + 1; m < w.size(); ++m) w[m].t_s += dwell;
       w.insert(w.begin() + static_cast<std::ptrdiff_t>(i) + 1, d);
     }
@@ -685,7 +706,9 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
     std::vector<std::pair<Interval, bool>> windows;  // window, is a pause
     double free_from = 0.4;
     for (std::size_t m = 0; m + 1 < w.size(); ++m) {
-      if (w[m + 1].q_rad != w[m].q_rad || w[m + 1].t_s - w[m].t_s < 1.0) continue;
+      double dq = 0.0;
+      for (std::size_t jj = 0; jj < kJointCount; ++jj) dq = std::max(dq, std::abs(w[m + 1].q_rad[jj] - w[m].q_rad[jj]));
+      if (dq > 0.1 || w[m + 1].t_s - w[m].t_s < 1.0) continue;
       const Interval pause{w[m].t_s, w[m + 1].t_s};
       if (pause.first - 0.35 - free_from >= 0.65) windows.push_back({{free_from, pause.first - 0.35}, false});
       windows.push_back({pause, true});
@@ -728,6 +751,21 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
           const double sgn = i.type == InteractionType::kPull ? 1.0 : -1.0;
           i.direction = scale(d, sgn / (v * 0.01));
         }
+      }
+      if (is_pause) {
+        // At the creeping tool, gripper or forearm the hand holds the arm up against its
+        // approach or lifts it (an upward force tilted up to 40 deg, 10-40 N: the load a table
+        // press puts on the wrist and joints 2 and 4); every fourth presses the tool down.
+        const bool down = grab_counter % 4 == 0;
+        const double tilt = rc.uniform(0.0, 0.7), az = rc.uniform(-kPi, kPi);
+        Vec3 f{std::sin(tilt) * std::cos(az), std::sin(tilt) * std::sin(az), std::cos(tilt) * (down ? -1.0 : 1.0)};
+        i.direction = i.type == InteractionType::kPull ? scale(f, -1.0) : f;
+        i.peak_n = rc.uniform(10.0, 40.0);
+        // A quick grip builds up its force in 0.1-0.3 s; a hand that holds the approaching arm
+        // back in 0.3-0.6 s (slower than the arm creeps: the tool is stopped, not lifted).
+        const bool hold = grab_counter % 2 == 1;
+        if (i.type != InteractionType::kTap)
+          i.rise_s = std::min(hold ? rc.uniform(0.3, 0.6) : rc.uniform(0.1, 0.3), i.duration_s / 2);
       }
       i.rise_s = std::min(std::round(i.rise_s * 1000) / 1000, i.duration_s / 2);
       p.s.interactions.push_back(i);
