@@ -61,3 +61,43 @@ target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core GTest::gtest GTes
 target_compile_definitions(cep_sim_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_sim_tests cep-sim)
 gtest_discover_tests(cep_sim_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# Tests of the model registry (cep::registry): real SQLite files in a temporary directory
+# and :memory: databases, including a child process killed in the middle of a transaction.
+add_executable(cep_registry_tests
+  registry/sqlite_test.cpp
+  registry/registry_test.cpp
+)
+target_include_directories(cep_registry_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_registry_tests PRIVATE cep::registry cep::core GTest::gtest GTest::gtest_main
+  SQLite::SQLite3 cep::build_flags)
+target_compile_definitions(cep_registry_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(cep_registry_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# Tests of the trainer (cep::trainer), one file per source file.
+add_executable(cep_trainer_tests
+  support/test_data.cpp
+  trainer/labelling_test.cpp
+  trainer/cross_validation_test.cpp
+  trainer/feature_ranking_test.cpp
+  trainer/report_test.cpp
+  trainer/training_job_test.cpp
+)
+target_include_directories(cep_trainer_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_trainer_tests PRIVATE cep::trainer cep::registry cep::core GTest::gtest GTest::gtest_main
+  nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_trainer_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+gtest_discover_tests(cep_trainer_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# End-to-end tests of the trainer service: a real `cep-trainer serve` process on 127.0.0.1
+# with a real SQLite file, driven through the generated gRPC stubs.
+add_executable(cep_trainer_service_tests
+  support/test_data.cpp
+  trainer/trainer_service_test.cpp
+)
+target_include_directories(cep_trainer_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::proto cep::registry cep::core
+  GTest::gtest GTest::gtest_main cep::build_flags)
+target_compile_definitions(cep_trainer_service_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_trainer_service_tests cep-trainer)
+gtest_discover_tests(cep_trainer_service_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,0 +1,875 @@
+#include "cep/registry/registry.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <system_error>
+
+#include <nlohmann/json.hpp>
+
+#include "cep/core/recording_csv.hpp"
+#include "cep/core/sha256.hpp"
+#include "sqlite.hpp"
+
+namespace cep::registry {
+namespace {
+
+using sqlite::Database;
+using sqlite::Statement;
+using sqlite::Transaction;
+
+// ---- schema -------------------------------------------------------------------------------
+
+/// One step of the schema: applied to a database whose user_version is to_version - 1.
+struct Migration {
+  int to_version;
+  const char* sql;
+};
+
+// Append v2, v3, ... here; Registry::kSchemaVersion must equal the last to_version.
+// models.version is AUTOINCREMENT so a version number, once committed, is never handed out
+// again even if its row were deleted.
+constexpr Migration kMigrations[] = {
+    {1, R"sql(
+CREATE TABLE recordings (
+  id               INTEGER PRIMARY KEY,
+  name             TEXT    NOT NULL UNIQUE,
+  robot            TEXT    NOT NULL DEFAULT '',
+  task             TEXT    NOT NULL DEFAULT '',
+  kind             TEXT    NOT NULL DEFAULT '',
+  reference        TEXT    NOT NULL DEFAULT '',
+  split            TEXT    NOT NULL DEFAULT '' CHECK (split IN ('', 'train', 'test')),
+  contacts         INTEGER,
+  sample_rate_hz   REAL    NOT NULL,
+  channels         TEXT    NOT NULL,
+  samples          INTEGER NOT NULL,
+  has_ground_truth INTEGER NOT NULL CHECK (has_ground_truth IN (0, 1)),
+  sha256           TEXT    NOT NULL UNIQUE,
+  bytes            INTEGER NOT NULL,
+  content          BLOB    NOT NULL,
+  imported_at      TEXT    NOT NULL
+);
+CREATE TABLE task_references (
+  task         TEXT PRIMARY KEY,
+  recording_id INTEGER NOT NULL REFERENCES recordings(id)
+);
+CREATE TABLE jobs (
+  id            INTEGER PRIMARY KEY,
+  kind          TEXT NOT NULL,
+  spec_json     TEXT NOT NULL,
+  state         TEXT NOT NULL CHECK (state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled', 'interrupted')),
+  progress      REAL NOT NULL DEFAULT 0,
+  stage         TEXT NOT NULL DEFAULT '',
+  error         TEXT NOT NULL DEFAULT '',
+  log           TEXT NOT NULL DEFAULT '',
+  created_at    TEXT NOT NULL,
+  started_at    TEXT NOT NULL DEFAULT '',
+  finished_at   TEXT NOT NULL DEFAULT '',
+  model_version INTEGER REFERENCES models(version)
+);
+CREATE TABLE models (
+  version         INTEGER PRIMARY KEY AUTOINCREMENT,
+  method          TEXT    NOT NULL CHECK (method IN ('tbm', 'dbm', 'hybrid')),
+  params_json     TEXT    NOT NULL,
+  channels        TEXT    NOT NULL,
+  metrics_json    TEXT    NOT NULL,
+  analysis_json   TEXT    NOT NULL,
+  artifact        BLOB    NOT NULL,
+  artifact_sha256 TEXT    NOT NULL,
+  artifact_bytes  INTEGER NOT NULL,
+  report_html     TEXT    NOT NULL DEFAULT '',
+  created_at      TEXT    NOT NULL,
+  status          TEXT    NOT NULL CHECK (status IN ('staged', 'active', 'retired')),
+  parent_version  INTEGER REFERENCES models(version),
+  job_id          INTEGER REFERENCES jobs(id)
+);
+-- At most one model serves.
+CREATE UNIQUE INDEX models_one_active ON models(status) WHERE status = 'active';
+CREATE TABLE model_recordings (
+  model_version INTEGER NOT NULL REFERENCES models(version),
+  recording_id  INTEGER NOT NULL REFERENCES recordings(id),
+  sha256        TEXT    NOT NULL,
+  PRIMARY KEY (model_version, recording_id)
+);
+CREATE TABLE audit_log (
+  id           INTEGER PRIMARY KEY,
+  at           TEXT    NOT NULL,
+  action       TEXT    NOT NULL CHECK (action IN ('activate', 'rollback')),
+  from_version INTEGER REFERENCES models(version),
+  to_version   INTEGER NOT NULL REFERENCES models(version),
+  actor        TEXT    NOT NULL,
+  reason       TEXT    NOT NULL
+);
+)sql"},
+};
+
+static_assert(std::size(kMigrations) > 0);
+static_assert(kMigrations[std::size(kMigrations) - 1].to_version == Registry::kSchemaVersion);
+
+// ---- helpers ------------------------------------------------------------------------------
+
+/// Now, UTC, ISO 8601 with milliseconds: "2026-12-12T17:03:00.123Z".
+std::string nowUtc() {
+  const auto now = std::chrono::system_clock::now();
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count();
+  const std::time_t secs = static_cast<std::time_t>(ms / 1000 - (ms % 1000 < 0 ? 1 : 0));
+  const long long frac = ((ms % 1000) + 1000) % 1000;
+  std::tm tm{};
+  gmtime_r(&secs, &tm);
+  char buf[96];  // large enough for any int fields, so snprintf never truncates
+  std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03lldZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                tm.tm_hour, tm.tm_min, tm.tm_sec, frac);
+  return buf;
+}
+
+bool isJsonObject(const std::string& text) {
+  if (!nlohmann::json::accept(text)) return false;
+  return nlohmann::json::parse(text).is_object();
+}
+
+std::string joinNames(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) {
+    if (!out.empty()) out += ',';
+    out += n;
+  }
+  return out;
+}
+
+constexpr const char* kRecordingColumns =
+    "id, name, robot, task, kind, reference, split, contacts, sample_rate_hz, channels, samples, "
+    "has_ground_truth, sha256, bytes, imported_at";
+
+RecordingInfo readRecording(const Statement& st) {
+  RecordingInfo r;
+  r.id = st.columnInt64(0);
+  r.name = st.columnText(1);
+  r.robot = st.columnText(2);
+  r.task = st.columnText(3);
+  r.kind = st.columnText(4);
+  r.reference = st.columnText(5);
+  r.split = st.columnText(6);
+  r.contacts = st.isNull(7) ? -1 : st.columnInt(7);
+  r.sample_rate_hz = st.columnDouble(8);
+  r.channels = st.columnText(9);
+  r.samples = static_cast<std::size_t>(st.columnInt64(10));
+  r.has_ground_truth = st.columnInt(11) != 0;
+  r.sha256 = st.columnText(12);
+  r.bytes = static_cast<std::size_t>(st.columnInt64(13));
+  r.imported_at = st.columnText(14);
+  return r;
+}
+
+constexpr const char* kJobColumns =
+    "id, kind, spec_json, state, progress, stage, error, created_at, started_at, finished_at, model_version";
+
+JobInfo readJob(const Statement& st) {
+  JobInfo j;
+  j.id = st.columnInt64(0);
+  j.kind = st.columnText(1);
+  j.spec_json = st.columnText(2);
+  const std::string state = st.columnText(3);
+  const auto parsed = parseJobState(state);
+  if (!parsed) throw RegistryError("registry: job " + std::to_string(j.id) + " has an unknown state '" + state + "'");
+  j.state = *parsed;
+  j.progress = st.columnDouble(4);
+  j.stage = st.columnText(5);
+  j.error = st.columnText(6);
+  j.created_at = st.columnText(7);
+  j.started_at = st.columnText(8);
+  j.finished_at = st.columnText(9);
+  j.model_version = st.columnOptionalInt64(10);
+  return j;
+}
+
+constexpr const char* kModelColumns =
+    "version, method, params_json, channels, metrics_json, analysis_json, artifact_sha256, artifact_bytes, "
+    "created_at, status, parent_version, job_id";
+
+ModelInfo readModel(const Statement& st) {
+  ModelInfo m;
+  m.version = st.columnInt64(0);
+  m.method = st.columnText(1);
+  m.params_json = st.columnText(2);
+  m.channels = st.columnText(3);
+  m.metrics_json = st.columnText(4);
+  m.analysis_json = st.columnText(5);
+  m.artifact_sha256 = st.columnText(6);
+  m.artifact_bytes = static_cast<std::size_t>(st.columnInt64(7));
+  m.created_at = st.columnText(8);
+  const std::string status = st.columnText(9);
+  const auto parsed = parseModelStatus(status);
+  if (!parsed) {
+    throw RegistryError("registry: model " + std::to_string(m.version) + " has an unknown status '" + status + "'");
+  }
+  m.status = *parsed;
+  m.parent_version = st.columnOptionalInt64(10);
+  m.job_id = st.columnOptionalInt64(11);
+  return m;
+}
+
+/// Metadata `contacts` as a non-negative integer, -1 when absent.
+int parseContacts(const Recording& r, const std::string& name) {
+  const auto value = r.meta("contacts");
+  if (!value) return -1;
+  int n = -1;
+  const char* end = value->data() + value->size();
+  auto [ptr, ec] = std::from_chars(value->data(), end, n);
+  if (ec != std::errc() || ptr != end || n < 0) {
+    throw RecordingError(name, 0, "metadata contacts '" + *value + "' is not a non-negative integer");
+  }
+  return n;
+}
+
+}  // namespace
+
+// ---- enums ---------------------------------------------------------------------------------
+
+std::string_view toString(JobState s) noexcept {
+  switch (s) {
+    case JobState::kQueued:
+      return "queued";
+    case JobState::kRunning:
+      return "running";
+    case JobState::kSucceeded:
+      return "succeeded";
+    case JobState::kFailed:
+      return "failed";
+    case JobState::kCancelled:
+      return "cancelled";
+    case JobState::kInterrupted:
+      return "interrupted";
+  }
+  return "unknown";
+}
+
+std::optional<JobState> parseJobState(std::string_view s) noexcept {
+  for (auto st : {JobState::kQueued, JobState::kRunning, JobState::kSucceeded, JobState::kFailed, JobState::kCancelled,
+                  JobState::kInterrupted}) {
+    if (toString(st) == s) return st;
+  }
+  return std::nullopt;
+}
+
+bool isFinal(JobState s) noexcept {
+  return s != JobState::kQueued && s != JobState::kRunning;
+}
+
+std::string_view toString(ModelStatus s) noexcept {
+  switch (s) {
+    case ModelStatus::kStaged:
+      return "staged";
+    case ModelStatus::kActive:
+      return "active";
+    case ModelStatus::kRetired:
+      return "retired";
+  }
+  return "unknown";
+}
+
+std::optional<ModelStatus> parseModelStatus(std::string_view s) noexcept {
+  for (auto st : {ModelStatus::kStaged, ModelStatus::kActive, ModelStatus::kRetired}) {
+    if (toString(st) == s) return st;
+  }
+  return std::nullopt;
+}
+
+// ---- Impl ----------------------------------------------------------------------------------
+
+struct Registry::Impl {
+  std::filesystem::path path;
+  RegistryOptions options;
+  Database db;
+  mutable std::mutex mutex;
+
+  Impl(const std::filesystem::path& p, RegistryOptions o) : path(p), options(std::move(o)), db(openDatabase(p)) {}
+
+  static Database openDatabase(const std::filesystem::path& p) {
+    if (p != ":memory:" && p.has_parent_path()) {
+      std::error_code ec;
+      std::filesystem::create_directories(p.parent_path(), ec);
+      if (ec) {
+        throw RegistryError("registry " + p.string() + ": cannot create directory " + p.parent_path().string() + ": " +
+                            ec.message());
+      }
+    }
+    return Database(p.string());
+  }
+
+  bool inMemory() const { return path == ":memory:"; }
+
+  void hook(std::string_view point) const {
+    if (options.fault_hook) options.fault_hook(point);
+  }
+
+  /// Pragmas and migrations; any failure is reported naming the file.
+  void open() {
+    try {
+      db.setBusyTimeout(options.busy_timeout_ms);
+      // The first read of the file: fails with "file is not a database" for a non-SQLite file.
+      const int version = static_cast<int>(db.queryInt("PRAGMA user_version"));
+      if (version > kSchemaVersion) {
+        throw RegistryError("schema version " + std::to_string(version) + " is newer than this build's " +
+                            std::to_string(kSchemaVersion));
+      }
+      if (!inMemory()) {
+        const std::string mode = db.queryText("PRAGMA journal_mode=WAL");
+        if (mode != "wal") throw RegistryError("cannot enable WAL (journal_mode is '" + mode + "')");
+        // FULL: a committed model or audit entry survives a power loss, not only a process
+        // crash (NORMAL may lose the last transactions); registry writes are rare, so the cost is small.
+        db.exec("PRAGMA synchronous=FULL");
+      }
+      db.exec("PRAGMA foreign_keys=ON");
+      if (db.queryInt("PRAGMA foreign_keys") != 1) throw RegistryError("cannot enable foreign keys");
+      if (version < kSchemaVersion) migrate();
+    } catch (const RegistryError& e) {
+      std::string what = e.what();
+      if (what.rfind("cep: ", 0) == 0) what = what.substr(5);
+      throw RegistryError("registry " + path.string() + ": " + what);
+    }
+  }
+
+  void migrate() {
+    Transaction tx(db);
+    // Re-read under the write lock: another process may have migrated meanwhile.
+    const int version = static_cast<int>(db.queryInt("PRAGMA user_version"));
+    if (version > kSchemaVersion) {
+      throw RegistryError("schema version " + std::to_string(version) + " is newer than this build's " +
+                          std::to_string(kSchemaVersion));
+    }
+    for (const auto& m : kMigrations) {
+      if (m.to_version <= version) continue;
+      db.exec(m.sql);
+      db.exec("PRAGMA user_version = " + std::to_string(m.to_version));
+    }
+    tx.commit();
+  }
+
+  std::optional<RecordingInfo> recordingWhere(const char* where, auto value) {
+    Statement st(db, std::string("SELECT ") + kRecordingColumns + " FROM recordings WHERE " + where);
+    st.bind(1, value);
+    if (!st.step()) return std::nullopt;
+    return readRecording(st);
+  }
+
+  std::optional<JobInfo> jobById(std::int64_t id) {
+    Statement st(db, std::string("SELECT ") + kJobColumns + " FROM jobs WHERE id = ?");
+    st.bind(1, id);
+    if (!st.step()) return std::nullopt;
+    return readJob(st);
+  }
+
+  JobInfo requireJob(std::int64_t id) {
+    auto j = jobById(id);
+    if (!j) throw RegistryError("registry: unknown job " + std::to_string(id));
+    return *j;
+  }
+
+  void fillTrainingRecordings(ModelInfo& m) {
+    Statement st(db, "SELECT recording_id, sha256 FROM model_recordings WHERE model_version = ? ORDER BY recording_id");
+    st.bind(1, m.version);
+    while (st.step()) m.training_recordings.emplace_back(st.columnInt64(0), st.columnText(1));
+  }
+
+  std::optional<ModelInfo> modelWhere(const std::string& where, std::optional<std::int64_t> value) {
+    Statement st(db, std::string("SELECT ") + kModelColumns + " FROM models WHERE " + where);
+    if (value) st.bind(1, *value);
+    if (!st.step()) return std::nullopt;
+    ModelInfo m = readModel(st);
+    fillTrainingRecordings(m);
+    return m;
+  }
+
+  std::optional<std::int64_t> activeVersion() {
+    Statement st(db, "SELECT version FROM models WHERE status = 'active'");
+    if (!st.step()) return std::nullopt;
+    return st.columnInt64(0);
+  }
+
+  bool modelExists(std::int64_t version) {
+    Statement st(db, "SELECT 1 FROM models WHERE version = ?");
+    st.bind(1, version);
+    return st.step();
+  }
+
+  /// Makes `to` the active model (retiring the current one) and writes the audit row.
+  void switchActive(std::optional<std::int64_t> from, std::int64_t to, const char* action, const std::string& actor,
+                    const std::string& reason) {
+    if (from) {
+      Statement retire(db, "UPDATE models SET status = 'retired' WHERE version = ?");
+      retire.bind(1, *from).run();
+    }
+    Statement activate(db, "UPDATE models SET status = 'active' WHERE version = ?");
+    activate.bind(1, to).run();
+    Statement audit(
+        db, "INSERT INTO audit_log (at, action, from_version, to_version, actor, reason) VALUES (?, ?, ?, ?, ?, ?)");
+    audit.bind(1, nowUtc()).bind(2, action).bind(3, from).bind(4, to).bind(5, actor).bind(6, reason).run();
+  }
+};
+
+// ---- Registry ------------------------------------------------------------------------------
+
+Registry::Registry(const std::filesystem::path& path, RegistryOptions options)
+    : impl_(std::make_unique<Impl>(path, std::move(options))) {
+  impl_->open();
+}
+
+Registry::~Registry() = default;
+Registry::Registry(Registry&&) noexcept = default;
+Registry& Registry::operator=(Registry&&) noexcept = default;
+
+const std::filesystem::path& Registry::path() const noexcept {
+  return impl_->path;
+}
+
+int Registry::schemaVersion() const {
+  std::lock_guard lock(impl_->mutex);
+  return static_cast<int>(impl_->db.queryInt("PRAGMA user_version"));
+}
+
+std::string Registry::checkIntegrity() const {
+  std::lock_guard lock(impl_->mutex);
+  std::string report;
+  {
+    Statement st(impl_->db, "PRAGMA integrity_check");
+    while (st.step()) {
+      const std::string line = st.columnText(0);
+      if (line != "ok") report += "integrity_check: " + line + "\n";
+    }
+  }
+  {
+    Statement st(impl_->db, "PRAGMA foreign_key_check");
+    while (st.step()) {
+      report += "foreign_key_check: table " + st.columnText(0) + " rowid " + st.columnText(1) + " references " +
+                st.columnText(2) + " (constraint " + st.columnText(3) + ")\n";
+    }
+  }
+  return report;
+}
+
+// ---- recordings ----------------------------------------------------------------------------
+
+ImportResult Registry::importRecording(std::string_view csv, const std::string& name, const std::string& split) {
+  if (name.empty()) throw InvalidArgument("registry: import: empty recording name");
+  if (split != "" && split != "train" && split != "test") {
+    throw InvalidArgument("registry: import " + name + ": split '" + split + "' is not '', 'train' or 'test'");
+  }
+  const std::string sha = sha256Hex(csv);
+  std::lock_guard lock(impl_->mutex);
+  if (auto existing = impl_->recordingWhere("sha256 = ?", sha)) return {*existing, true};
+
+  // Parse before taking the write lock: validation is the slow part.
+  std::istringstream in{std::string(csv)};
+  const Recording rec = parseRecordingCsv(in, name);
+  double rate = 0.0;
+  try {
+    rate = rec.sampleRateHz();
+  } catch (const InvalidArgument& e) {
+    std::string what = e.what();
+    if (what.rfind("cep: ", 0) == 0) what = what.substr(5);
+    throw RecordingError(name, 0, what);
+  }
+  const int contacts = parseContacts(rec, name);
+  const bool ground_truth = !rec.labels.empty() || !rec.events.empty();
+
+  Transaction tx(impl_->db);
+  // Again under the write lock: another connection may have imported the same bytes meanwhile.
+  if (auto existing = impl_->recordingWhere("sha256 = ?", sha)) return {*existing, true};
+  if (impl_->recordingWhere("name = ?", name)) {
+    throw InvalidArgument("registry: import " + name + ": the name is already used by a recording with other content");
+  }
+  Statement st(impl_->db,
+               "INSERT INTO recordings (name, robot, task, kind, reference, split, contacts, sample_rate_hz, channels, "
+               "samples, has_ground_truth, sha256, bytes, content, imported_at) "
+               "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  st.bind(1, name)
+      .bind(2, rec.meta("robot").value_or(""))
+      .bind(3, rec.meta("task").value_or(""))
+      .bind(4, rec.meta("kind").value_or(""))
+      .bind(5, rec.meta("reference").value_or(""))
+      .bind(6, split);
+  if (contacts >= 0) {
+    st.bind(7, contacts);
+  } else {
+    st.bindNull(7);
+  }
+  st.bind(8, rate)
+      .bind(9, joinNames(rec.channels.columnNames()))
+      .bind(10, static_cast<std::int64_t>(rec.frames.size()))
+      .bind(11, ground_truth ? 1 : 0)
+      .bind(12, sha)
+      .bind(13, static_cast<std::int64_t>(csv.size()))
+      .bindBlob(14, csv)
+      .bind(15, nowUtc());
+  st.run();
+  const std::int64_t id = impl_->db.lastInsertRowid();
+  impl_->hook("import:before_commit");
+  auto info = impl_->recordingWhere("id = ?", id);
+  tx.commit();
+  return {*info, false};
+}
+
+std::vector<RecordingInfo> Registry::listRecordings() const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, std::string("SELECT ") + kRecordingColumns + " FROM recordings ORDER BY id");
+  std::vector<RecordingInfo> out;
+  while (st.step()) out.push_back(readRecording(st));
+  return out;
+}
+
+std::optional<RecordingInfo> Registry::recording(std::int64_t id) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->recordingWhere("id = ?", id);
+}
+
+std::optional<RecordingInfo> Registry::recordingByName(const std::string& name) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->recordingWhere("name = ?", name);
+}
+
+std::string Registry::recordingContent(std::int64_t id) const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT content, sha256 FROM recordings WHERE id = ?");
+  st.bind(1, id);
+  if (!st.step()) throw RegistryError("registry: unknown recording " + std::to_string(id));
+  std::string content = st.columnBlob(0);
+  if (sha256Hex(content) != st.columnText(1)) {
+    throw RegistryError("registry: recording " + std::to_string(id) +
+                        ": stored content does not match its sha256 (corrupt database)");
+  }
+  return content;
+}
+
+Recording Registry::loadRecording(std::int64_t id) const {
+  const std::string content = recordingContent(id);
+  std::string name;
+  {
+    std::lock_guard lock(impl_->mutex);
+    auto info = impl_->recordingWhere("id = ?", id);
+    name = info ? info->name : "recording " + std::to_string(id);
+  }
+  std::istringstream in(content);
+  return parseRecordingCsv(in, name);
+}
+
+// ---- task references -----------------------------------------------------------------------
+
+void Registry::setTaskReference(const std::string& task, std::int64_t recording_id) {
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  auto rec = impl_->recordingWhere("id = ?", recording_id);
+  if (!rec) {
+    throw InvalidArgument("registry: reference of task '" + task + "': unknown recording " +
+                          std::to_string(recording_id));
+  }
+  if (rec->kind != "free_air") {
+    throw InvalidArgument("registry: reference of task '" + task + "': recording " + rec->name + " has kind '" +
+                          rec->kind + "', not free_air");
+  }
+  Statement st(impl_->db,
+               "INSERT INTO task_references (task, recording_id) VALUES (?, ?) "
+               "ON CONFLICT(task) DO UPDATE SET recording_id = excluded.recording_id");
+  st.bind(1, task).bind(2, recording_id).run();
+  tx.commit();
+}
+
+std::optional<std::int64_t> Registry::taskReference(const std::string& task) const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT recording_id FROM task_references WHERE task = ?");
+  st.bind(1, task);
+  if (!st.step()) return std::nullopt;
+  return st.columnInt64(0);
+}
+
+std::vector<std::pair<std::string, std::int64_t>> Registry::taskReferences() const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT task, recording_id FROM task_references ORDER BY task");
+  std::vector<std::pair<std::string, std::int64_t>> out;
+  while (st.step()) out.emplace_back(st.columnText(0), st.columnInt64(1));
+  return out;
+}
+
+// ---- jobs ----------------------------------------------------------------------------------
+
+std::int64_t Registry::createJob(const std::string& kind, const std::string& spec_json) {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "INSERT INTO jobs (kind, spec_json, state, created_at) VALUES (?, ?, 'queued', ?)");
+  st.bind(1, kind).bind(2, spec_json).bind(3, nowUtc()).run();
+  return impl_->db.lastInsertRowid();
+}
+
+void Registry::startJob(std::int64_t id) {
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  const JobInfo j = impl_->requireJob(id);
+  if (j.state != JobState::kQueued) {
+    throw RegistryError("registry: job " + std::to_string(id) + " cannot start: it is " +
+                        std::string(toString(j.state)) + ", not queued");
+  }
+  Statement st(impl_->db, "UPDATE jobs SET state = 'running', started_at = ? WHERE id = ?");
+  st.bind(1, nowUtc()).bind(2, id).run();
+  tx.commit();
+}
+
+void Registry::updateJob(std::int64_t id, double progress, const std::string& stage) {
+  if (std::isnan(progress)) throw InvalidArgument("registry: job " + std::to_string(id) + ": progress is NaN");
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  const JobInfo j = impl_->requireJob(id);
+  if (j.state != JobState::kRunning) {
+    throw RegistryError("registry: job " + std::to_string(id) + " cannot report progress: it is " +
+                        std::string(toString(j.state)) + ", not running");
+  }
+  Statement st(impl_->db, "UPDATE jobs SET progress = ?, stage = ? WHERE id = ?");
+  st.bind(1, std::clamp(progress, 0.0, 1.0)).bind(2, stage).bind(3, id).run();
+  tx.commit();
+}
+
+void Registry::appendJobLog(std::int64_t id, const std::string& line) {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "UPDATE jobs SET log = log || ? WHERE id = ?");
+  st.bind(1, line + "\n").bind(2, id).run();
+  if (impl_->db.changes() == 0) throw RegistryError("registry: unknown job " + std::to_string(id));
+}
+
+std::string Registry::jobLog(std::int64_t id) const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT log FROM jobs WHERE id = ?");
+  st.bind(1, id);
+  if (!st.step()) throw RegistryError("registry: unknown job " + std::to_string(id));
+  return st.columnText(0);
+}
+
+void Registry::finishJob(std::int64_t id, JobState final_state, const std::string& reason) {
+  if (final_state != JobState::kFailed && final_state != JobState::kCancelled &&
+      final_state != JobState::kInterrupted) {
+    throw InvalidArgument("registry: job " + std::to_string(id) + ": finishJob cannot set state " +
+                          std::string(toString(final_state)));
+  }
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  const JobInfo j = impl_->requireJob(id);
+  if (isFinal(j.state)) {
+    throw RegistryError("registry: job " + std::to_string(id) + " cannot become " + std::string(toString(final_state)) +
+                        ": it is already " + std::string(toString(j.state)));
+  }
+  Statement st(impl_->db, "UPDATE jobs SET state = ?, error = ?, finished_at = ? WHERE id = ?");
+  st.bind(1, toString(final_state)).bind(2, reason).bind(3, nowUtc()).bind(4, id).run();
+  tx.commit();
+}
+
+void Registry::finishJobSucceeded(std::int64_t id) {
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  const JobInfo j = impl_->requireJob(id);
+  if (j.state != JobState::kRunning) {
+    throw RegistryError("registry: job " + std::to_string(id) + " cannot succeed: it is " +
+                        std::string(toString(j.state)) + ", not running");
+  }
+  Statement st(impl_->db, "UPDATE jobs SET state = 'succeeded', progress = 1, finished_at = ? WHERE id = ?");
+  st.bind(1, nowUtc()).bind(2, id).run();
+  tx.commit();
+}
+
+std::optional<JobInfo> Registry::job(std::int64_t id) const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->jobById(id);
+}
+
+std::vector<JobInfo> Registry::listJobs() const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, std::string("SELECT ") + kJobColumns + " FROM jobs ORDER BY id");
+  std::vector<JobInfo> out;
+  while (st.step()) out.push_back(readJob(st));
+  return out;
+}
+
+int Registry::markInterruptedJobs(const std::string& reason) {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db,
+               "UPDATE jobs SET state = 'interrupted', error = ?, finished_at = ? "
+               "WHERE state IN ('queued', 'running')");
+  st.bind(1, reason).bind(2, nowUtc()).run();
+  return impl_->db.changes();
+}
+
+// ---- models --------------------------------------------------------------------------------
+
+std::int64_t Registry::publishModel(const NewModel& model) {
+  if (model.method != "tbm" && model.method != "dbm" && model.method != "hybrid") {
+    throw InvalidArgument("registry: publish: unknown method '" + model.method + "' (tbm, dbm, hybrid)");
+  }
+  if (model.artifact.empty()) throw InvalidArgument("registry: publish: empty artifact");
+  if (!isJsonObject(model.params_json)) throw InvalidArgument("registry: publish: params_json is not a JSON object");
+  if (!isJsonObject(model.metrics_json)) throw InvalidArgument("registry: publish: metrics_json is not a JSON object");
+  const std::string analysis = model.analysis_json.empty() ? "{}" : model.analysis_json;
+  if (!isJsonObject(analysis)) throw InvalidArgument("registry: publish: analysis_json is not a JSON object");
+  std::set<std::int64_t> seen;
+  for (auto id : model.training_recordings) {
+    if (!seen.insert(id).second) {
+      throw InvalidArgument("registry: publish: recording " + std::to_string(id) + " is listed twice");
+    }
+  }
+
+  std::lock_guard lock(impl_->mutex);
+  auto& db = impl_->db;
+  Transaction tx(db);
+  std::vector<std::string> shas;
+  for (auto id : model.training_recordings) {
+    Statement st(db, "SELECT sha256 FROM recordings WHERE id = ?");
+    st.bind(1, id);
+    if (!st.step()) throw InvalidArgument("registry: publish: unknown recording " + std::to_string(id));
+    shas.push_back(st.columnText(0));
+  }
+  if (model.job_id) {
+    const JobInfo j = impl_->requireJob(*model.job_id);
+    if (j.state != JobState::kRunning) {
+      throw RegistryError("registry: publish: job " + std::to_string(j.id) + " is " + std::string(toString(j.state)) +
+                          ", not running");
+    }
+  }
+  const auto parent = impl_->activeVersion();
+  const std::string now = nowUtc();
+  Statement ins(db,
+                "INSERT INTO models (method, params_json, channels, metrics_json, analysis_json, artifact, "
+                "artifact_sha256, artifact_bytes, report_html, created_at, status, parent_version, job_id) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 'staged', ?, ?)");
+  ins.bind(1, model.method)
+      .bind(2, model.params_json)
+      .bind(3, model.channels)
+      .bind(4, model.metrics_json)
+      .bind(5, analysis)
+      .bindBlob(6, model.artifact)
+      .bind(7, sha256Hex(model.artifact))
+      .bind(8, static_cast<std::int64_t>(model.artifact.size()))
+      .bind(9, model.report_html)
+      .bind(10, now)
+      .bind(11, parent)
+      .bind(12, model.job_id);
+  ins.run();
+  const std::int64_t version = db.lastInsertRowid();
+  impl_->hook("publish:model_row");
+  {
+    Statement st(db, "INSERT INTO model_recordings (model_version, recording_id, sha256) VALUES (?, ?, ?)");
+    for (std::size_t i = 0; i < shas.size(); ++i) {
+      st.bind(1, version).bind(2, model.training_recordings[i]).bind(3, shas[i]).run();
+      st.reset();
+    }
+  }
+  if (model.job_id) {
+    Statement st(db,
+                 "UPDATE jobs SET state = 'succeeded', progress = 1, finished_at = ?, model_version = ? WHERE id = ?");
+    st.bind(1, now).bind(2, version).bind(3, *model.job_id).run();
+  }
+  impl_->hook("publish:before_commit");
+  tx.commit();
+  return version;
+}
+
+std::optional<ModelInfo> Registry::model(std::int64_t version) const {
+  std::lock_guard lock(impl_->mutex);
+  Transaction snapshot(impl_->db, Transaction::Mode::kDeferred);
+  return impl_->modelWhere("version = ?", version);
+}
+
+std::vector<ModelInfo> Registry::listModels() const {
+  std::lock_guard lock(impl_->mutex);
+  // One read snapshot for the models and their recordings (WAL: a concurrent publish is
+  // either wholly visible or not at all).
+  Transaction snapshot(impl_->db, Transaction::Mode::kDeferred);
+  std::vector<ModelInfo> out;
+  {
+    Statement st(impl_->db, std::string("SELECT ") + kModelColumns + " FROM models ORDER BY version");
+    while (st.step()) out.push_back(readModel(st));
+  }
+  for (auto& m : out) impl_->fillTrainingRecordings(m);
+  return out;
+}
+
+std::optional<ModelInfo> Registry::activeModel() const {
+  std::lock_guard lock(impl_->mutex);
+  Transaction snapshot(impl_->db, Transaction::Mode::kDeferred);
+  return impl_->modelWhere("status = 'active'", std::nullopt);
+}
+
+std::string Registry::modelArtifact(std::int64_t version) const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT artifact, artifact_sha256 FROM models WHERE version = ?");
+  st.bind(1, version);
+  if (!st.step()) throw RegistryError("registry: unknown model version " + std::to_string(version));
+  std::string artifact = st.columnBlob(0);
+  if (sha256Hex(artifact) != st.columnText(1)) {
+    throw RegistryError("registry: model version " + std::to_string(version) +
+                        ": stored artifact does not match its sha256 (corrupt database)");
+  }
+  return artifact;
+}
+
+std::string Registry::modelReport(std::int64_t version) const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT report_html FROM models WHERE version = ?");
+  st.bind(1, version);
+  if (!st.step()) throw RegistryError("registry: unknown model version " + std::to_string(version));
+  return st.columnText(0);
+}
+
+void Registry::activateModel(std::int64_t version, const std::string& actor, const std::string& reason) {
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  if (!impl_->modelExists(version)) {
+    throw RegistryError("registry: activate: unknown model version " + std::to_string(version));
+  }
+  const auto current = impl_->activeVersion();
+  if (current == version) {
+    throw RegistryError("registry: activate: model version " + std::to_string(version) + " is already active");
+  }
+  impl_->switchActive(current, version, "activate", actor, reason);
+  impl_->hook("activate:before_commit");
+  tx.commit();
+}
+
+std::int64_t Registry::rollback(const std::string& actor, const std::string& reason) {
+  std::lock_guard lock(impl_->mutex);
+  Transaction tx(impl_->db);
+  const auto current = impl_->activeVersion();
+  if (!current) throw RegistryError("registry: rollback: no model is active");
+  Statement st(impl_->db,
+               "SELECT from_version FROM audit_log WHERE action = 'activate' AND to_version = ? "
+               "ORDER BY id DESC LIMIT 1");
+  st.bind(1, *current);
+  std::optional<std::int64_t> previous;
+  if (st.step()) previous = st.columnOptionalInt64(0);
+  if (!previous) {
+    throw RegistryError("registry: rollback: no model was active before version " + std::to_string(*current));
+  }
+  impl_->switchActive(current, *previous, "rollback", actor, reason);
+  impl_->hook("rollback:before_commit");
+  tx.commit();
+  return *previous;
+}
+
+std::vector<AuditEntry> Registry::auditLog() const {
+  std::lock_guard lock(impl_->mutex);
+  Statement st(impl_->db, "SELECT id, at, action, from_version, to_version, actor, reason FROM audit_log ORDER BY id");
+  std::vector<AuditEntry> out;
+  while (st.step()) {
+    AuditEntry e;
+    e.id = st.columnInt64(0);
+    e.at = st.columnText(1);
+    e.action = st.columnText(2);
+    e.from_version = st.columnOptionalInt64(3);
+    e.to_version = st.columnInt64(4);
+    e.actor = st.columnText(5);
+    e.reason = st.columnText(6);
+    out.push_back(std::move(e));
+  }
+  return out;
+}
+
+}  // namespace cep::registry

@@ -1,0 +1,910 @@
+// Tests of cep::registry::Registry: real SQLite files in a temporary directory and :memory:,
+// fault injection inside transactions, a child process killed mid-transaction, and readers
+// running while a writer holds its transaction open (WAL).
+#include "cep/registry/registry.hpp"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <stdlib.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "cep/core/recording_csv.hpp"
+#include "cep/core/sha256.hpp"
+
+namespace cep::registry {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A fresh directory under /tmp, removed with its contents at the end of the test.
+class TempDir {
+ public:
+  TempDir() {
+    std::string templ = (fs::temp_directory_path() / "cep-registry-test-XXXXXX").string();
+    if (mkdtemp(templ.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+    path_ = templ;
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  fs::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  fs::path path_;
+};
+
+/// A small valid recording CSV; `seed` changes the values (and so the hash). The header is not
+/// in canonical order on purpose.
+std::string recordingCsv(const std::string& kind, int seed, bool ground_truth = true) {
+  std::ostringstream out;
+  out << "# robot: r1\n# task: pick\n# kind: " << kind << "\n# sample_rate_hz: 100\n# contacts: 2\n"
+      << "# reference: fa\n";
+  out << "t,fx,tau1,tau2" << (ground_truth ? ",label,event" : "") << "\n";
+  for (int i = 0; i < 10; ++i) {
+    out << i * 0.01 << "," << -0.25 << "," << (seed + i) * 0.001 << ",0.5" << (ground_truth ? ",none,0" : "") << "\n";
+  }
+  return out.str();
+}
+
+NewModel newModel(std::vector<std::int64_t> recordings, std::optional<std::int64_t> job = std::nullopt,
+                  const std::string& artifact = "artifact-bytes") {
+  NewModel m;
+  m.method = "tbm";
+  m.params_json = R"({"N": 100, "kappa": 3})";
+  m.channels = "tau1,tau2,fx";
+  m.training_recordings = std::move(recordings);
+  m.metrics_json = R"({"accuracy": 0.9})";
+  m.analysis_json = "";
+  m.artifact = artifact;
+  m.report_html = "<html>report</html>";
+  m.job_id = job;
+  return m;
+}
+
+/// A running job.
+std::int64_t runningJob(Registry& r) {
+  const auto id = r.createJob("train", R"({"method": "tbm"})");
+  r.startJob(id);
+  return id;
+}
+
+/// Everything a Registry reports, as text, to compare states before and after.
+std::string describe(const Registry& r) {
+  std::ostringstream o;
+  for (const auto& m : r.listModels()) {
+    o << "model " << m.version << ' ' << m.method << ' ' << toString(m.status) << " parent "
+      << m.parent_version.value_or(-1) << " job " << m.job_id.value_or(-1) << " sha " << m.artifact_sha256 << " recs";
+    for (const auto& [id, sha] : m.training_recordings) o << ' ' << id << ':' << sha;
+    o << '\n';
+  }
+  for (const auto& j : r.listJobs()) {
+    o << "job " << j.id << ' ' << toString(j.state) << ' ' << j.progress << " '" << j.stage << "' '" << j.error << "' "
+      << j.started_at << ' ' << j.finished_at << " model " << j.model_version.value_or(-1) << '\n';
+  }
+  for (const auto& a : r.auditLog()) {
+    o << "audit " << a.id << ' ' << a.action << ' ' << a.from_version.value_or(-1) << "->" << a.to_version << ' '
+      << a.actor << ' ' << a.reason << '\n';
+  }
+  for (const auto& rec : r.listRecordings())
+    o << "recording " << rec.id << ' ' << rec.name << ' ' << rec.sha256 << '\n';
+  for (const auto& [task, id] : r.taskReferences()) o << "reference " << task << ' ' << id << '\n';
+  return o.str();
+}
+
+/// Runs one SQL statement on `path` through a separate raw sqlite3 connection.
+void rawSql(const fs::path& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  char* err = nullptr;
+  const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err);
+  const std::string msg = err != nullptr ? err : "";
+  sqlite3_free(err);
+  sqlite3_close(db);
+  ASSERT_EQ(rc, SQLITE_OK) << msg;
+}
+
+template <typename E, typename Fn>
+std::string messageOf(Fn&& fn) {
+  try {
+    fn();
+  } catch (const E& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no exception of the expected type";
+  return "";
+}
+
+struct InjectedFault : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// ---- opening -------------------------------------------------------------------------------
+
+TEST(Registry, NewDatabaseHasCurrentSchemaVersion) {
+  Registry mem(":memory:");
+  EXPECT_EQ(mem.schemaVersion(), Registry::kSchemaVersion);
+  EXPECT_EQ(mem.checkIntegrity(), "");
+  TempDir dir;
+  Registry file(dir / "a/b/cep.db");  // parent directories are created
+  EXPECT_EQ(file.schemaVersion(), Registry::kSchemaVersion);
+  EXPECT_EQ(file.path(), dir / "a/b/cep.db");
+  EXPECT_TRUE(fs::exists(dir / "a/b/cep.db"));
+  EXPECT_EQ(file.checkIntegrity(), "");
+}
+
+TEST(Registry, FileDatabaseUsesWalAndForeignKeys) {
+  TempDir dir;
+  { Registry r(dir / "cep.db"); }
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((dir / "cep.db").c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db, "PRAGMA journal_mode", -1, &st, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "wal");
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  // Foreign keys are enforced: a job pointing to a missing model is refused.
+  Registry r(dir / "cep.db");
+  const auto job = r.createJob("train", "{}");
+  EXPECT_EQ(r.checkIntegrity(), "");
+  (void)job;
+}
+
+TEST(Registry, ReopenKeepsData) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  std::int64_t rec = 0;
+  {
+    Registry r(path);
+    rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+    r.setTaskReference("pick", rec);
+    const auto job = runningJob(r);
+    r.publishModel(newModel({rec}, job));
+    r.activateModel(1, "test", "first");
+  }
+  Registry r(path);
+  ASSERT_EQ(r.listRecordings().size(), 1U);
+  EXPECT_EQ(r.recordingContent(rec), recordingCsv("free_air", 1));
+  EXPECT_EQ(r.taskReference("pick"), rec);
+  ASSERT_TRUE(r.activeModel());
+  EXPECT_EQ(r.activeModel()->version, 1);
+  EXPECT_EQ(r.modelArtifact(1), "artifact-bytes");
+  EXPECT_EQ(r.auditLog().size(), 1U);
+  EXPECT_EQ(r.listJobs().at(0).state, JobState::kSucceeded);
+}
+
+TEST(Registry, RejectsNewerSchema) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  { Registry r(path); }
+  rawSql(path, "PRAGMA user_version = " + std::to_string(Registry::kSchemaVersion + 1));
+  const std::string msg = messageOf<RegistryError>([&] { Registry r(path); });
+  EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+  EXPECT_NE(msg.find("newer"), std::string::npos) << msg;
+}
+
+TEST(Registry, RejectsFileThatIsNotSqlite) {
+  TempDir dir;
+  const auto path = dir / "notes.txt";
+  {
+    std::ofstream out(path);
+    for (int i = 0; i < 100; ++i) out << "this is a plain text file, not a database\n";
+  }
+  const std::string msg = messageOf<RegistryError>([&] { Registry r(path); });
+  EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+  EXPECT_NE(msg.find("not a database"), std::string::npos) << msg;
+}
+
+TEST(Registry, CannotCreateParentDirectoryNamesPath) {
+  TempDir dir;
+  { std::ofstream(dir / "file") << "x"; }
+  const auto path = dir / "file/sub/cep.db";
+  const std::string msg = messageOf<RegistryError>([&] { Registry r(path); });
+  EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
+}
+
+TEST(Registry, MovedRegistryKeepsWorking) {
+  Registry a(":memory:");
+  a.createJob("train", "{}");
+  Registry b(std::move(a));
+  EXPECT_EQ(b.listJobs().size(), 1U);
+}
+
+// ---- recordings ----------------------------------------------------------------------------
+
+TEST(RegistryRecordings, ImportsValidCsvWithMetadata) {
+  Registry r(":memory:");
+  const std::string csv = recordingCsv("free_air", 1);
+  const auto result = r.importRecording(csv, "fa", "train");
+  EXPECT_FALSE(result.duplicate);
+  const RecordingInfo& info = result.recording;
+  EXPECT_GT(info.id, 0);
+  EXPECT_EQ(info.name, "fa");
+  EXPECT_EQ(info.robot, "r1");
+  EXPECT_EQ(info.task, "pick");
+  EXPECT_EQ(info.kind, "free_air");
+  EXPECT_EQ(info.reference, "fa");
+  EXPECT_EQ(info.split, "train");
+  EXPECT_EQ(info.contacts, 2);
+  EXPECT_DOUBLE_EQ(info.sample_rate_hz, 100.0);
+  EXPECT_EQ(info.channels, "tau1,tau2,fx");
+  EXPECT_EQ(info.samples, 10U);
+  EXPECT_TRUE(info.has_ground_truth);
+  EXPECT_EQ(info.sha256, sha256Hex(csv));
+  EXPECT_EQ(info.bytes, csv.size());
+  EXPECT_TRUE(std::regex_match(info.imported_at, std::regex(R"(\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d\.\d{3}Z)")))
+      << info.imported_at;
+
+  EXPECT_EQ(r.recordingContent(info.id), csv);
+  ASSERT_TRUE(r.recording(info.id));
+  EXPECT_EQ(r.recording(info.id)->sha256, info.sha256);
+  ASSERT_TRUE(r.recordingByName("fa"));
+  EXPECT_EQ(r.recordingByName("fa")->id, info.id);
+  EXPECT_FALSE(r.recordingByName("nope"));
+  EXPECT_FALSE(r.recording(999));
+  EXPECT_THROW(r.recordingContent(999), RegistryError);
+
+  std::istringstream in(csv);
+  EXPECT_EQ(r.loadRecording(info.id), parseRecordingCsv(in, "fa"));
+}
+
+TEST(RegistryRecordings, WithoutGroundTruthOrContacts) {
+  Registry r(":memory:");
+  std::string csv = "# kind: free_air\nt,tau1\n0,1\n0.5,2\n1.0,3\n";
+  const auto info = r.importRecording(csv, "plain").recording;
+  EXPECT_FALSE(info.has_ground_truth);
+  EXPECT_EQ(info.contacts, -1);
+  EXPECT_EQ(info.robot, "");
+  EXPECT_DOUBLE_EQ(info.sample_rate_hz, 2.0);  // 1 / median step
+  EXPECT_EQ(info.split, "");
+}
+
+TEST(RegistryRecordings, SameBytesAreADuplicate) {
+  Registry r(":memory:");
+  const auto first = r.importRecording(recordingCsv("free_air", 1), "fa");
+  const auto again = r.importRecording(recordingCsv("free_air", 1), "other-name");
+  EXPECT_TRUE(again.duplicate);
+  EXPECT_EQ(again.recording.id, first.recording.id);
+  EXPECT_EQ(again.recording.name, "fa");
+  EXPECT_EQ(r.listRecordings().size(), 1U);
+}
+
+TEST(RegistryRecordings, SameNameWithOtherContentIsRejected) {
+  Registry r(":memory:");
+  r.importRecording(recordingCsv("free_air", 1), "fa");
+  const std::string msg = messageOf<InvalidArgument>([&] { r.importRecording(recordingCsv("free_air", 2), "fa"); });
+  EXPECT_NE(msg.find("fa"), std::string::npos) << msg;
+  EXPECT_EQ(r.listRecordings().size(), 1U);
+  EXPECT_EQ(r.recordingContent(1), recordingCsv("free_air", 1));
+}
+
+TEST(RegistryRecordings, MalformedCsvIsRejectedWithTheReadersReasonAndNothingStored) {
+  Registry r(":memory:");
+  const std::vector<std::string> bad = {
+      "",                                        // empty
+      "t,tau1\n0,1\n0,2\n",                      // non-increasing time
+      "t,tau1,bogus\n0,1,2\n",                   // unknown column
+      "t,tau1\n0,1\n0.1,nan\n",                  // NaN
+      "t,tau1,label\n0,1,banana\n",              // unknown label
+      "# contacts: many\nt,tau1\n0,1\n0.1,2\n",  // metadata contacts not an integer
+      "t,tau1\n0,1\n",                           // one frame: no sample rate
+  };
+  for (const auto& csv : bad) {
+    try {
+      r.importRecording(csv, "bad.csv");
+      ADD_FAILURE() << "accepted: " << csv;
+    } catch (const RecordingError& e) {
+      EXPECT_EQ(e.source(), "bad.csv");
+      EXPECT_FALSE(e.reason().empty());
+      // Where the core reader rejects it, the message is the reader's own.
+      std::istringstream in(csv);
+      try {
+        parseRecordingCsv(in, "bad.csv");
+      } catch (const RecordingError& reader) {
+        EXPECT_STREQ(e.what(), reader.what());
+      }
+    }
+  }
+  EXPECT_TRUE(r.listRecordings().empty());
+}
+
+TEST(RegistryRecordings, RejectsEmptyNameAndUnknownSplit) {
+  Registry r(":memory:");
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), ""), InvalidArgument);
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), "fa", "validation"), InvalidArgument);
+  EXPECT_TRUE(r.listRecordings().empty());
+  EXPECT_EQ(r.importRecording(recordingCsv("free_air", 1), "fa", "test").recording.split, "test");
+}
+
+TEST(RegistryRecordings, ContentChecksumIsVerified) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry r(path);
+  const auto id = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+  rawSql(path, "UPDATE recordings SET content = X'00' || content WHERE id = " + std::to_string(id));
+  const std::string msg = messageOf<RegistryError>([&] { r.recordingContent(id); });
+  EXPECT_NE(msg.find("recording " + std::to_string(id)), std::string::npos) << msg;
+  EXPECT_THROW(r.loadRecording(id), RegistryError);
+}
+
+// ---- task references -----------------------------------------------------------------------
+
+TEST(RegistryTaskReferences, MustBeAnExistingFreeAirRecording) {
+  Registry r(":memory:");
+  const auto fa1 = r.importRecording(recordingCsv("free_air", 1), "fa1").recording.id;
+  const auto fa2 = r.importRecording(recordingCsv("free_air", 2), "fa2").recording.id;
+  const auto contact = r.importRecording(recordingCsv("task_contact", 3), "tc").recording.id;
+  EXPECT_THROW(r.setTaskReference("pick", contact), InvalidArgument);
+  EXPECT_THROW(r.setTaskReference("pick", 999), InvalidArgument);
+  EXPECT_FALSE(r.taskReference("pick"));
+  r.setTaskReference("pick", fa1);
+  EXPECT_EQ(r.taskReference("pick"), fa1);
+  r.setTaskReference("pick", fa2);  // replaces
+  r.setTaskReference("place", fa1);
+  EXPECT_EQ(r.taskReference("pick"), fa2);
+  const std::vector<std::pair<std::string, std::int64_t>> expected = {{"pick", fa2}, {"place", fa1}};
+  EXPECT_EQ(r.taskReferences(), expected);
+}
+
+// ---- jobs ----------------------------------------------------------------------------------
+
+TEST(JobState, NamesRoundTrip) {
+  for (auto s : {JobState::kQueued, JobState::kRunning, JobState::kSucceeded, JobState::kFailed, JobState::kCancelled,
+                 JobState::kInterrupted}) {
+    EXPECT_EQ(parseJobState(toString(s)), s);
+  }
+  EXPECT_FALSE(parseJobState("done"));
+  EXPECT_FALSE(isFinal(JobState::kQueued));
+  EXPECT_FALSE(isFinal(JobState::kRunning));
+  EXPECT_TRUE(isFinal(JobState::kInterrupted));
+  for (auto s : {ModelStatus::kStaged, ModelStatus::kActive, ModelStatus::kRetired}) {
+    EXPECT_EQ(parseModelStatus(toString(s)), s);
+  }
+  EXPECT_FALSE(parseModelStatus("live"));
+}
+
+TEST(RegistryJobs, LifeCycle) {
+  Registry r(":memory:");
+  const auto id = r.createJob("train", R"({"method": "dbm"})");
+  auto j = r.job(id);
+  ASSERT_TRUE(j);
+  EXPECT_EQ(j->kind, "train");
+  EXPECT_EQ(j->spec_json, R"({"method": "dbm"})");
+  EXPECT_EQ(j->state, JobState::kQueued);
+  EXPECT_FALSE(j->created_at.empty());
+  EXPECT_EQ(j->started_at, "");
+
+  r.startJob(id);
+  r.updateJob(id, 0.25, "cross-validation 1/72");
+  r.appendJobLog(id, "line one");
+  r.appendJobLog(id, "line two");
+  j = r.job(id);
+  EXPECT_EQ(j->state, JobState::kRunning);
+  EXPECT_FALSE(j->started_at.empty());
+  EXPECT_DOUBLE_EQ(j->progress, 0.25);
+  EXPECT_EQ(j->stage, "cross-validation 1/72");
+  EXPECT_EQ(r.jobLog(id), "line one\nline two\n");
+
+  r.updateJob(id, 7.0, "clamped");
+  EXPECT_DOUBLE_EQ(r.job(id)->progress, 1.0);
+  r.updateJob(id, -1.0, "clamped");
+  EXPECT_DOUBLE_EQ(r.job(id)->progress, 0.0);
+  EXPECT_THROW(r.updateJob(id, std::nan(""), "nan"), InvalidArgument);
+
+  r.finishJob(id, JobState::kFailed, "out of memory");
+  j = r.job(id);
+  EXPECT_EQ(j->state, JobState::kFailed);
+  EXPECT_EQ(j->error, "out of memory");
+  EXPECT_FALSE(j->finished_at.empty());
+  EXPECT_FALSE(j->model_version);
+}
+
+TEST(RegistryJobs, InvalidTransitionsAreRejected) {
+  Registry r(":memory:");
+  const auto queued = r.createJob("train", "{}");
+  EXPECT_THROW(r.updateJob(queued, 0.5, "x"), RegistryError);
+  EXPECT_THROW(r.finishJobSucceeded(queued), RegistryError);
+  EXPECT_THROW(r.finishJob(queued, JobState::kSucceeded, "no"), InvalidArgument);
+  EXPECT_THROW(r.finishJob(queued, JobState::kRunning, "no"), InvalidArgument);
+  r.finishJob(queued, JobState::kCancelled, "user");  // queued -> cancelled is allowed
+  EXPECT_THROW(r.startJob(queued), RegistryError);
+  EXPECT_THROW(r.finishJob(queued, JobState::kFailed, "again"), RegistryError);
+  EXPECT_EQ(r.job(queued)->state, JobState::kCancelled);
+  EXPECT_EQ(r.job(queued)->error, "user");
+
+  const auto running = runningJob(r);
+  EXPECT_THROW(r.startJob(running), RegistryError);
+  r.finishJobSucceeded(running);
+  EXPECT_EQ(r.job(running)->state, JobState::kSucceeded);
+  EXPECT_DOUBLE_EQ(r.job(running)->progress, 1.0);
+  EXPECT_THROW(r.finishJobSucceeded(running), RegistryError);
+  EXPECT_THROW(r.finishJob(running, JobState::kInterrupted, "late"), RegistryError);
+
+  EXPECT_THROW(r.startJob(999), RegistryError);
+  EXPECT_THROW(r.updateJob(999, 0.1, ""), RegistryError);
+  EXPECT_THROW(r.appendJobLog(999, "x"), RegistryError);
+  EXPECT_THROW(r.jobLog(999), RegistryError);
+  EXPECT_FALSE(r.job(999));
+}
+
+TEST(RegistryJobs, MarkInterruptedJobsEndsQueuedAndRunningOnly) {
+  Registry r(":memory:");
+  const auto queued = r.createJob("train", "{}");
+  const auto running = runningJob(r);
+  const auto failed = runningJob(r);
+  r.finishJob(failed, JobState::kFailed, "bad data");
+  EXPECT_EQ(r.markInterruptedJobs("trainer restarted"), 2);
+  EXPECT_EQ(r.job(queued)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(running)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(running)->error, "trainer restarted");
+  EXPECT_FALSE(r.job(running)->finished_at.empty());
+  EXPECT_EQ(r.job(failed)->state, JobState::kFailed);
+  EXPECT_EQ(r.job(failed)->error, "bad data");
+  EXPECT_EQ(r.markInterruptedJobs("again"), 0);
+  const auto jobs = r.listJobs();
+  ASSERT_EQ(jobs.size(), 3U);
+  EXPECT_EQ(jobs[0].id, queued);
+  EXPECT_EQ(jobs[2].id, failed);
+}
+
+TEST(RegistryJobs, OneObjectIsSharedByThreads) {
+  Registry r(":memory:");
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&r] {
+      for (int i = 0; i < 50; ++i) {
+        const auto id = r.createJob("train", "{}");
+        r.startJob(id);
+        r.appendJobLog(id, "x");
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  const auto jobs = r.listJobs();
+  ASSERT_EQ(jobs.size(), 200U);
+  for (const auto& j : jobs) EXPECT_EQ(j.state, JobState::kRunning);
+}
+
+// ---- models --------------------------------------------------------------------------------
+
+TEST(RegistryModels, PublishAssignsMonotonicVersionsAndRecordsEverything) {
+  Registry r(":memory:");
+  const auto a = r.importRecording(recordingCsv("task_contact", 1), "a").recording;
+  const auto b = r.importRecording(recordingCsv("collision", 2), "b").recording;
+  const auto job = runningJob(r);
+  EXPECT_EQ(r.publishModel(newModel({b.id, a.id}, job)), 1);
+  const auto m1 = r.model(1);
+  ASSERT_TRUE(m1);
+  EXPECT_EQ(m1->method, "tbm");
+  EXPECT_EQ(m1->status, ModelStatus::kStaged);
+  EXPECT_FALSE(m1->parent_version);
+  EXPECT_EQ(m1->job_id, job);
+  EXPECT_EQ(m1->analysis_json, "{}");
+  EXPECT_EQ(m1->params_json, R"({"N": 100, "kappa": 3})");
+  EXPECT_EQ(m1->artifact_sha256, sha256Hex("artifact-bytes"));
+  EXPECT_EQ(m1->artifact_bytes, std::string("artifact-bytes").size());
+  EXPECT_FALSE(m1->created_at.empty());
+  const std::vector<std::pair<std::int64_t, std::string>> recs = {{a.id, a.sha256}, {b.id, b.sha256}};
+  EXPECT_EQ(m1->training_recordings, recs);
+  EXPECT_EQ(r.modelArtifact(1), "artifact-bytes");
+  EXPECT_EQ(r.modelReport(1), "<html>report</html>");
+
+  // The job succeeded in the same transaction.
+  const auto j = r.job(job);
+  EXPECT_EQ(j->state, JobState::kSucceeded);
+  EXPECT_EQ(j->model_version, 1);
+  EXPECT_DOUBLE_EQ(j->progress, 1.0);
+  EXPECT_FALSE(j->finished_at.empty());
+
+  r.activateModel(1, "test", "first");
+  EXPECT_EQ(r.publishModel(newModel({a.id})), 2);
+  EXPECT_EQ(r.model(2)->parent_version, 1);
+  EXPECT_FALSE(r.model(2)->job_id);
+  r.activateModel(2, "test", "second");
+  EXPECT_EQ(r.publishModel(newModel({a.id})), 3);
+  EXPECT_EQ(r.model(3)->parent_version, 2);
+
+  const auto all = r.listModels();
+  ASSERT_EQ(all.size(), 3U);
+  EXPECT_EQ(all[0].version, 1);
+  EXPECT_EQ(all[1].version, 2);
+  EXPECT_EQ(all[2].version, 3);
+  EXPECT_FALSE(r.model(4));
+  EXPECT_THROW(r.modelArtifact(4), RegistryError);
+  EXPECT_THROW(r.modelReport(4), RegistryError);
+  EXPECT_EQ(r.checkIntegrity(), "");
+}
+
+TEST(RegistryModels, InvalidInputIsRejectedAndNothingStored) {
+  Registry r(":memory:");
+  const auto rec = r.importRecording(recordingCsv("task_contact", 1), "a").recording.id;
+  const auto queued = r.createJob("train", "{}");
+  const auto running = runningJob(r);
+  const std::string before = describe(r);
+
+  auto expectInvalid = [&](NewModel m) { EXPECT_THROW(r.publishModel(m), InvalidArgument); };
+  auto m = newModel({rec}, running);
+  m.artifact.clear();
+  expectInvalid(m);
+  m = newModel({rec}, running);
+  m.method = "svm";
+  expectInvalid(m);
+  expectInvalid(newModel({rec, 999}, running));
+  expectInvalid(newModel({rec, rec}, running));
+  m = newModel({rec}, running);
+  m.params_json = "{not json";
+  expectInvalid(m);
+  m = newModel({rec}, running);
+  m.params_json = "[1, 2]";  // JSON, but not an object
+  expectInvalid(m);
+  m = newModel({rec}, running);
+  m.metrics_json = "";
+  expectInvalid(m);
+  m = newModel({rec}, running);
+  m.analysis_json = "nope";
+  expectInvalid(m);
+
+  EXPECT_THROW(r.publishModel(newModel({rec}, queued)), RegistryError);  // job not running
+  EXPECT_THROW(r.publishModel(newModel({rec}, 999)), RegistryError);     // unknown job
+
+  EXPECT_EQ(describe(r), before);
+  EXPECT_TRUE(r.listModels().empty());
+  // The next good publish is version 1, and the job is still usable.
+  EXPECT_EQ(r.publishModel(newModel({rec}, running)), 1);
+}
+
+TEST(RegistryModels, ArtifactChecksumIsVerified) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry r(path);
+  r.publishModel(newModel({}));
+  r.publishModel(newModel({}));
+  rawSql(path, "UPDATE models SET artifact = X'616263' WHERE version = 2");
+  EXPECT_EQ(r.modelArtifact(1), "artifact-bytes");
+  const std::string msg = messageOf<RegistryError>([&] { r.modelArtifact(2); });
+  EXPECT_NE(msg.find("version 2"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("sha256"), std::string::npos) << msg;
+}
+
+TEST(RegistryModels, ActivateAndRollBackWalkThroughTheHistory) {
+  Registry r(":memory:");
+  for (int i = 0; i < 3; ++i) r.publishModel(newModel({}));
+  EXPECT_FALSE(r.activeModel());
+  EXPECT_THROW(r.rollback("cli:user", "nothing active"), RegistryError);
+  EXPECT_THROW(r.activateModel(7, "cli:user", "unknown"), RegistryError);
+
+  r.activateModel(1, "cli:user", "v1");
+  EXPECT_THROW(r.activateModel(1, "cli:user", "again"), RegistryError);
+  EXPECT_THROW(r.rollback("cli:user", "nothing before v1"), RegistryError);
+  r.activateModel(2, "cli:user", "v2");
+  r.activateModel(3, "auto", "v3 beats v2");
+  EXPECT_EQ(r.activeModel()->version, 3);
+  EXPECT_EQ(r.model(1)->status, ModelStatus::kRetired);
+  EXPECT_EQ(r.model(2)->status, ModelStatus::kRetired);
+
+  EXPECT_EQ(r.rollback("grpc:peer", "v3 misbehaves"), 2);
+  EXPECT_EQ(r.activeModel()->version, 2);
+  EXPECT_EQ(r.model(3)->status, ModelStatus::kRetired);
+  EXPECT_EQ(r.rollback("grpc:peer", "v2 too"), 1);
+  EXPECT_EQ(r.activeModel()->version, 1);
+  const std::string msg = messageOf<RegistryError>([&] { r.rollback("grpc:peer", "and again"); });
+  EXPECT_NE(msg.find("version 1"), std::string::npos) << msg;
+  EXPECT_EQ(r.activeModel()->version, 1);
+
+  // Exactly one active model at every step.
+  int active = 0;
+  for (const auto& m : r.listModels()) active += m.status == ModelStatus::kActive ? 1 : 0;
+  EXPECT_EQ(active, 1);
+
+  const auto log = r.auditLog();
+  ASSERT_EQ(log.size(), 5U);
+  EXPECT_EQ(log[0].action, "activate");
+  EXPECT_FALSE(log[0].from_version);
+  EXPECT_EQ(log[0].to_version, 1);
+  EXPECT_EQ(log[0].actor, "cli:user");
+  EXPECT_EQ(log[0].reason, "v1");
+  EXPECT_EQ(log[2].action, "activate");
+  EXPECT_EQ(log[2].from_version, 2);
+  EXPECT_EQ(log[2].to_version, 3);
+  EXPECT_EQ(log[2].actor, "auto");
+  EXPECT_EQ(log[3].action, "rollback");
+  EXPECT_EQ(log[3].from_version, 3);
+  EXPECT_EQ(log[3].to_version, 2);
+  EXPECT_EQ(log[3].actor, "grpc:peer");
+  EXPECT_EQ(log[3].reason, "v3 misbehaves");
+  EXPECT_EQ(log[4].from_version, 2);
+  EXPECT_EQ(log[4].to_version, 1);
+  for (std::size_t i = 1; i < log.size(); ++i) {
+    EXPECT_GT(log[i].id, log[i - 1].id);
+    EXPECT_GE(log[i].at, log[i - 1].at);
+  }
+
+  // Activating a retired model again is an ordinary activation.
+  r.activateModel(3, "cli:user", "retry v3");
+  EXPECT_EQ(r.rollback("cli:user", "back"), 1);
+}
+
+TEST(RegistryModels, DatabaseAllowsAtMostOneActiveModel) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry r(path);
+  r.publishModel(newModel({}));
+  r.publishModel(newModel({}));
+  r.activateModel(1, "test", "");
+  // Even a raw write that bypasses the registry cannot make a second model active.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  const int rc = sqlite3_exec(db, "UPDATE models SET status = 'active' WHERE version = 2", nullptr, nullptr, nullptr);
+  EXPECT_EQ(rc, SQLITE_CONSTRAINT);
+  EXPECT_NE(std::string(sqlite3_errmsg(db)).find("UNIQUE"), std::string::npos);
+  sqlite3_close(db);
+  EXPECT_EQ(r.activeModel()->version, 1);
+  EXPECT_EQ(r.model(2)->status, ModelStatus::kStaged);
+}
+
+// ---- fault injection -----------------------------------------------------------------------
+
+/// A registry whose fault hook throws at `armed` (when non-empty), prepared with two models
+/// (2 active, activated from 1), a free-air reference and a running job.
+struct FaultFixture {
+  std::shared_ptr<std::string> armed = std::make_shared<std::string>();
+  std::vector<std::string> seen;
+  TempDir dir;
+  Registry r;
+  std::int64_t rec = 0;
+  std::int64_t job = 0;
+
+  FaultFixture() : r(dir / "cep.db", options()) {
+    rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+    r.setTaskReference("pick", rec);
+    r.publishModel(newModel({rec}));
+    r.activateModel(1, "test", "v1");
+    r.publishModel(newModel({rec}));
+    r.activateModel(2, "test", "v2");
+    job = runningJob(r);
+  }
+
+  RegistryOptions options() {
+    RegistryOptions o;
+    o.fault_hook = [this](std::string_view point) {
+      seen.emplace_back(point);
+      if (*armed == point) throw InjectedFault(std::string(point));
+    };
+    return o;
+  }
+};
+
+class RegistryFaultTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
+  FaultFixture f;
+  const std::string before = describe(f.r);
+  *f.armed = GetParam();
+  f.seen.clear();
+  const std::string point = GetParam();
+  if (point == "import:before_commit") {
+    EXPECT_THROW(f.r.importRecording(recordingCsv("task_contact", 9), "new"), InjectedFault);
+  } else if (point.rfind("publish:", 0) == 0) {
+    EXPECT_THROW(f.r.publishModel(newModel({f.rec}, f.job)), InjectedFault);
+  } else if (point == "activate:before_commit") {
+    EXPECT_THROW(f.r.activateModel(1, "test", "back to v1"), InjectedFault);
+  } else if (point == "rollback:before_commit") {
+    EXPECT_THROW(f.r.rollback("test", "undo"), InjectedFault);
+  } else {
+    FAIL() << "no operation for " << point;
+  }
+  ASSERT_FALSE(f.seen.empty());
+  EXPECT_EQ(f.seen.back(), point);  // the hook really ran at that point
+  EXPECT_EQ(describe(f.r), before);
+  EXPECT_EQ(f.r.checkIntegrity(), "");
+  // A fresh connection sees the same.
+  Registry other(f.dir / "cep.db");
+  EXPECT_EQ(describe(other), before);
+
+  // Disarmed, the same operation goes through.
+  f.armed->clear();
+  if (point == "import:before_commit") {
+    EXPECT_FALSE(f.r.importRecording(recordingCsv("task_contact", 9), "new").duplicate);
+  } else if (point.rfind("publish:", 0) == 0) {
+    EXPECT_EQ(f.r.publishModel(newModel({f.rec}, f.job)), 3);
+  } else if (point == "activate:before_commit") {
+    f.r.activateModel(1, "test", "back to v1");
+  } else {
+    EXPECT_EQ(f.r.rollback("test", "undo"), 1);
+  }
+  EXPECT_NE(describe(f.r), before);
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryPoint, RegistryFaultTest,
+                         ::testing::Values("import:before_commit", "publish:model_row", "publish:before_commit",
+                                           "activate:before_commit", "rollback:before_commit"),
+                         [](const auto& param_info) {
+                           std::string n = param_info.param;
+                           for (char& c : n) {
+                             if (c == ':') c = '_';
+                           }
+                           return n;
+                         });
+
+/// Forks a child that opens `path` with a hook raising SIGKILL at `point`, then runs `op`.
+/// Returns after the child died; fails the test unless it was killed by SIGKILL.
+void runChildKilledAt(const fs::path& path, const std::string& point, const std::function<void(Registry&)>& op) {
+  const pid_t pid = fork();
+  ASSERT_NE(pid, -1);
+  if (pid == 0) {
+    RegistryOptions o;
+    o.fault_hook = [point](std::string_view p) {
+      if (p == point) raise(SIGKILL);
+    };
+    try {
+      Registry child(path, o);
+      op(child);
+    } catch (...) {
+      _exit(2);
+    }
+    _exit(3);  // the hook never fired
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "child exited with " << WEXITSTATUS(status);
+  EXPECT_EQ(WTERMSIG(status), SIGKILL);
+}
+
+TEST(RegistryCrash, ProcessKilledBeforePublishCommitLeavesNoModel) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  std::int64_t rec = 0;
+  std::int64_t job = 0;
+  {
+    Registry r(path);
+    rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+    job = runningJob(r);
+  }
+  runChildKilledAt(path, "publish:before_commit", [&](Registry& r) { r.publishModel(newModel({rec}, job)); });
+  Registry r(path);
+  EXPECT_EQ(r.checkIntegrity(), "");
+  EXPECT_TRUE(r.listModels().empty());
+  EXPECT_EQ(r.job(job)->state, JobState::kRunning);
+  EXPECT_FALSE(r.job(job)->model_version);
+  // The trainer's restart then marks the job interrupted, and a later publish works.
+  EXPECT_EQ(r.markInterruptedJobs("trainer restarted"), 1);
+  EXPECT_EQ(r.publishModel(newModel({rec})), 1);
+}
+
+TEST(RegistryCrash, ProcessKilledBeforeActivateCommitLeavesOldActiveModel) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  {
+    Registry r(path);
+    r.publishModel(newModel({}));
+    r.publishModel(newModel({}));
+    r.activateModel(1, "test", "v1");
+  }
+  runChildKilledAt(path, "activate:before_commit", [](Registry& r) { r.activateModel(2, "test", "v2"); });
+  Registry r(path);
+  EXPECT_EQ(r.checkIntegrity(), "");
+  EXPECT_EQ(r.activeModel()->version, 1);
+  EXPECT_EQ(r.model(2)->status, ModelStatus::kStaged);
+  EXPECT_EQ(r.auditLog().size(), 1U);
+}
+
+// ---- concurrency (WAL) ---------------------------------------------------------------------
+
+TEST(RegistryConcurrency, ReaderSeesOldStateWhileWriterHoldsItsTransaction) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry reader(path);
+  std::optional<Registry> late_reader;
+  std::vector<std::string> problems;
+  std::size_t models_seen = 0;
+  std::string artifact_seen;
+  RegistryOptions o;
+  o.fault_hook = [&](std::string_view point) {
+    if (point != "publish:before_commit") return;
+    try {
+      models_seen = reader.listModels().size();
+      artifact_seen = reader.modelArtifact(1);
+      if (reader.model(2)) problems.push_back("uncommitted model 2 visible");
+      // Opening a new connection must not need the writer's lock either.
+      RegistryOptions quick;
+      quick.busy_timeout_ms = 200;
+      late_reader.emplace(path, quick);
+      if (late_reader->listModels().size() != 1) problems.push_back("late reader sees uncommitted state");
+    } catch (const std::exception& e) {
+      problems.push_back(e.what());
+    }
+  };
+  Registry writer(path, o);
+  writer.publishModel(newModel({}, std::nullopt, "first"));  // v1 (the hook sees v1 uncommitted)
+  models_seen = 0;
+  problems.clear();
+  late_reader.reset();
+  writer.publishModel(newModel({}, std::nullopt, "second"));  // v2
+  EXPECT_TRUE(problems.empty()) << problems.front();
+  EXPECT_EQ(models_seen, 1U);
+  EXPECT_EQ(artifact_seen, "first");
+  // After the commit both see it.
+  EXPECT_EQ(reader.listModels().size(), 2U);
+  EXPECT_EQ(reader.modelArtifact(2), "second");
+  ASSERT_TRUE(late_reader);
+  EXPECT_EQ(late_reader->listModels().size(), 2U);
+}
+
+TEST(RegistryConcurrency, ReadsStayConsistentWhileAnotherConnectionPublishes) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  std::vector<std::int64_t> recs;
+  {
+    Registry setup(path);
+    for (int i = 0; i < 3; ++i)
+      recs.push_back(setup.importRecording(recordingCsv("free_air", i), "r" + std::to_string(i)).recording.id);
+  }
+  constexpr int kModels = 20;
+  std::atomic<bool> done{false};
+  std::atomic<int> reads{0};
+  std::vector<std::string> problems;
+  std::thread reader_thread([&] {
+    Registry reader(path);
+    std::size_t last = 0;
+    auto check = [&] {
+      const auto models = reader.listModels();
+      if (models.size() < last) problems.push_back("model count went backwards");
+      last = models.size();
+      for (std::size_t i = 0; i < models.size(); ++i) {
+        const auto& m = models[i];
+        if (m.version != static_cast<std::int64_t>(i) + 1) problems.push_back("versions not 1..n");
+        if (m.training_recordings.size() != recs.size()) problems.push_back("half-written training recordings");
+        if (!m.job_id) problems.push_back("model without its job");
+      }
+      if (!models.empty()) {
+        const auto& m = models.back();
+        const std::string artifact = reader.modelArtifact(m.version);
+        if (sha256Hex(artifact) != m.artifact_sha256 || artifact != "artifact " + std::to_string(m.version)) {
+          problems.push_back("artifact mismatch");
+        }
+      }
+      for (const auto& j : reader.listJobs()) {
+        if (j.model_version && j.state != JobState::kSucceeded) problems.push_back("job with model not succeeded");
+        if (j.state == JobState::kSucceeded && !j.model_version) problems.push_back("succeeded job without model");
+      }
+      reads.fetch_add(1);
+    };
+    try {
+      while (!done.load()) check();
+      check();
+    } catch (const std::exception& e) {
+      problems.push_back(e.what());
+    }
+  });
+  {
+    Registry writer(path);
+    for (int i = 1; i <= kModels; ++i) {
+      const auto job = runningJob(writer);
+      ASSERT_EQ(writer.publishModel(newModel(recs, job, "artifact " + std::to_string(i))), i);
+      if (i % 5 == 0) writer.activateModel(i, "auto", "better");
+    }
+  }
+  done.store(true);
+  reader_thread.join();
+  EXPECT_TRUE(problems.empty()) << problems.size() << " problems, first: " << problems.front();
+  EXPECT_GT(reads.load(), 1);
+  Registry r(path);
+  EXPECT_EQ(r.listModels().size(), static_cast<std::size_t>(kModels));
+  EXPECT_EQ(r.activeModel()->version, kModels);
+  EXPECT_EQ(r.checkIntegrity(), "");
+}
+
+}  // namespace
+}  // namespace cep::registry

@@ -1,0 +1,237 @@
+#include "cep/trainer/labelling.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+#include "cep/core/error.hpp"
+#include "cep/core/threshold_detector.hpp"
+#include "trainer/trainer_test_data.hpp"
+
+namespace cep::trainer {
+namespace {
+
+struct Fixture {
+  std::vector<test::NamedRecording> recs = test::trainerCollection(1);
+  std::vector<LabellingInput> inputs;
+  LabellingConfig config;
+
+  explicit Fixture(DetectionMethod method) {
+    for (auto& r : recs) inputs.push_back({r.name, &r.recording, nullptr});
+    for (auto& in : inputs) {
+      const auto ref = in.recording->meta("reference");
+      if (!ref) continue;
+      for (auto& r : recs) {
+        if (r.name == *ref) in.reference = &r.recording;
+      }
+    }
+    config.method = method;
+    config.features.sample_rate_hz = 250.0;
+    config.features.window = 40;
+    config.features.lag = 5;
+    config.channels = recs.front().recording.channels;
+    config.stride = 4;
+    config.merge_gap = 10;
+    config.threads = 2;
+  }
+  const Recording& byName(const std::string& name) const {
+    for (const auto& r : recs) {
+      if (r.name == name) return r.recording;
+    }
+    throw std::runtime_error("no " + name);
+  }
+};
+
+bool inTrueContact(const Recording& r, std::size_t s) { return !r.events.empty() && r.events[s] != 0; }
+
+TEST(Labelling, TbmWindowsComeFromDetectedEventsWithGroundTruthLabels) {
+  Fixture f(DetectionMethod::kTbm);
+  const Labelling l = labelRecordings(f.inputs, f.config);
+  ASSERT_TRUE(l.tbm.has_value());
+  EXPECT_FALSE(l.dbm.has_value());
+  // The detector is the one fitted on the free-air run alone.
+  const std::vector<Recording> free_air{f.byName("task_0_ref")};
+  const ThresholdDetector expected = ThresholdDetector::fit(free_air, f.config.tbm_k);
+  EXPECT_EQ(l.tbm->mean(), expected.mean());
+  EXPECT_EQ(l.tbm->stddev(), expected.stddev());
+  ASSERT_EQ(l.recordings.size(), f.inputs.size());
+  std::set<int> classes;
+  for (std::size_t row = 0; row < l.set.size(); ++row) {
+    const std::size_t g = l.set.group[row];
+    ASSERT_LT(g, f.inputs.size());
+    const Recording& r = *f.inputs[g].recording;
+    const std::size_t s = l.set.sample[row];
+    // Every window ends inside an event the detector found in that recording.
+    const auto& events = l.recordings[g].events;
+    EXPECT_TRUE(std::any_of(events.begin(), events.end(), [&](const ContactEvent& e) { return s >= e.begin && s < e.end; }))
+        << f.inputs[g].name << " sample " << s;
+    // Label: none outside true contact, else the ground truth (or the recording's class).
+    if (!inTrueContact(r, s)) {
+      EXPECT_EQ(l.set.y[row], toId(ContactClass::kNone));
+    } else {
+      const auto truth = r.labels[s] ? *r.labels[s] : *recordingClass(r);
+      EXPECT_EQ(l.set.y[row], toId(truth)) << f.inputs[g].name << " sample " << s;
+    }
+    classes.insert(l.set.y[row]);
+  }
+  EXPECT_TRUE(classes.count(toId(ContactClass::kTaskContact)));
+  EXPECT_TRUE(classes.count(toId(ContactClass::kControlContact)));
+  EXPECT_TRUE(classes.count(toId(ContactClass::kCollision)));
+  for (const auto& lr : l.recordings) EXPECT_EQ(lr.used, lr.windows > 0);
+}
+
+TEST(Labelling, StrideThinsTheWindowsOfAnEvent) {
+  Fixture f(DetectionMethod::kTbm);
+  f.config.stride = 1;
+  const Labelling dense = labelRecordings(f.inputs, f.config);
+  f.config.stride = 5;
+  const Labelling sparse = labelRecordings(f.inputs, f.config);
+  ASSERT_GT(dense.set.size(), 50u);
+  // Every 5th window of each event: between 1/5 of the rows and 1/5 plus one per event.
+  std::size_t events = 0;
+  for (const auto& lr : sparse.recordings) events += lr.events.size();
+  EXPECT_GE(sparse.set.size() * 5 + 5 * events, dense.set.size());
+  EXPECT_LE(sparse.set.size(), dense.set.size() / 5 + events);
+}
+
+TEST(Labelling, RunsInParallelWithTheSameResult) {
+  Fixture f(DetectionMethod::kTbm);
+  f.config.threads = 1;
+  const Labelling one = labelRecordings(f.inputs, f.config);
+  f.config.threads = 3;
+  const Labelling three = labelRecordings(f.inputs, f.config);
+  EXPECT_EQ(one.set.x, three.set.x);
+  EXPECT_EQ(one.set.y, three.set.y);
+  EXPECT_EQ(one.set.group, three.set.group);
+}
+
+TEST(Labelling, DbmEventsBracketTheContactsAndSkipTaskRecordings) {
+  Fixture f(DetectionMethod::kDbm);
+  const Labelling l = labelRecordings(f.inputs, f.config);
+  ASSERT_TRUE(l.dbm.has_value());
+  EXPECT_GT(l.dbm->threshold(), 0.0);
+  for (std::size_t i = 0; i < f.inputs.size(); ++i) {
+    const Recording& r = *f.inputs[i].recording;
+    const auto& lr = l.recordings[i];
+    if (r.meta("kind") == "task_contact") {
+      EXPECT_FALSE(lr.used);
+      EXPECT_NE(lr.note.find("task-contact"), std::string::npos);
+      continue;
+    }
+    if (r.meta("kind") == "free_air") continue;
+    // Changepoint events: one per true contact, each overlapping the true contact.
+    const std::size_t contacts = std::stoul(*r.meta("contacts"));
+    ASSERT_GE(lr.events.size(), contacts) << lr.name;
+    std::size_t overlapping = 0;
+    for (const auto& e : lr.events) {
+      bool hit = false;
+      for (std::size_t s = e.begin; s < e.end && !hit; ++s) hit = inTrueContact(r, s);
+      overlapping += hit ? 1 : 0;
+    }
+    EXPECT_GE(overlapping, contacts) << lr.name;
+  }
+  for (int y : l.set.y) EXPECT_NE(y, toId(ContactClass::kTaskContact));
+}
+
+TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
+  {
+    Fixture f(DetectionMethod::kTbm);
+    std::vector<LabellingInput> no_free_air;
+    for (const auto& in : f.inputs) {
+      if (in.recording->meta("kind") != "free_air") no_free_air.push_back(in);
+    }
+    EXPECT_THROW(labelRecordings(no_free_air, f.config), InvalidArgument);
+  }
+  {
+    Fixture f(DetectionMethod::kDbm);
+    for (auto& in : f.inputs) {
+      if (in.name == "task_0_control") in.reference = nullptr;
+    }
+    try {
+      labelRecordings(f.inputs, f.config);
+      FAIL() << "expected InvalidArgument";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("task_0_control"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("reference"), std::string::npos) << e.what();
+    }
+  }
+  {
+    Fixture f(DetectionMethod::kDbm);
+    for (auto& r : f.recs) {
+      if (r.name == "task_0_collision") r.recording.metadata.erase(std::remove_if(r.recording.metadata.begin(), r.recording.metadata.end(), [](const auto& kv) { return kv.first == "contacts"; }), r.recording.metadata.end());
+    }
+    try {
+      labelRecordings(f.inputs, f.config);
+      FAIL() << "expected InvalidArgument";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("contacts"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(Labelling, ReviewedSegmentsReplaceDetectorAndGroundTruth) {
+  Fixture f(DetectionMethod::kTbm);
+  const Labelling detected = labelRecordings(f.inputs, f.config);
+  // A person relabels the control recording: its first segment is a false detection, the
+  // second a collision.
+  std::size_t control = 0;
+  for (std::size_t i = 0; i < f.inputs.size(); ++i) {
+    if (f.inputs[i].name == "task_0_control") control = i;
+  }
+  const auto& ev = detected.recordings[control].events;
+  ASSERT_GE(ev.size(), 2u);
+  f.config.reviewed = {{"task_0_control", ev[0], ContactClass::kNone}, {"task_0_control", ev[1], ContactClass::kCollision}};
+  const Labelling reviewed = labelRecordings(f.inputs, f.config);
+  std::size_t none = 0, collision = 0;
+  for (std::size_t row = 0; row < reviewed.set.size(); ++row) {
+    if (reviewed.set.group[row] != control) continue;
+    const std::size_t s = reviewed.set.sample[row];
+    if (s >= ev[0].begin && s < ev[0].end) {
+      EXPECT_EQ(reviewed.set.y[row], toId(ContactClass::kNone));
+      ++none;
+    } else {
+      ASSERT_TRUE(s >= ev[1].begin && s < ev[1].end) << s;
+      EXPECT_EQ(reviewed.set.y[row], toId(ContactClass::kCollision));
+      ++collision;
+    }
+  }
+  EXPECT_GT(none, 0u);
+  EXPECT_GT(collision, 0u);
+  // A segment outside the recording is an error naming it.
+  f.config.reviewed = {{"task_0_control", {0, 999999}, ContactClass::kNone}};
+  EXPECT_THROW(labelRecordings(f.inputs, f.config), InvalidArgument);
+}
+
+TEST(Labelling, SegmentsCsvRoundTripsAndRejectsMalformedRows) {
+  Fixture f(DetectionMethod::kTbm);
+  const Labelling l = labelRecordings(f.inputs, f.config);
+  const std::string csv = segmentsCsv(l, f.inputs);
+  const auto parsed = parseSegmentsCsv(csv, "segments.csv");
+  std::size_t expected = 0;
+  for (const auto& r : l.recordings) expected += r.events.size();
+  ASSERT_EQ(parsed.size(), expected);
+  for (const auto& seg : parsed) {
+    std::size_t i = 0;
+    while (f.inputs[i].name != seg.recording) ++i;
+    const auto& events = l.recordings[i].events;
+    EXPECT_NE(std::find(events.begin(), events.end(), seg.event), events.end());
+    EXPECT_EQ(seg.label, l.recordings[i].recording_class.value_or(ContactClass::kNone));
+  }
+  auto message = [](const std::string& text) {
+    try {
+      parseSegmentsCsv(text, "s.csv");
+    } catch (const InvalidArgument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string header = "recording,event,begin_sample,end_sample,begin_s,end_s,label\n";
+  EXPECT_NE(message(header + "r,1,10,5,0,0,none\n").find("s.csv:2: begin_sample must be < end_sample"), std::string::npos);
+  EXPECT_NE(message(header + "r,1,1,5,0,0,poke\n").find("s.csv:2: unknown label 'poke'"), std::string::npos);
+  EXPECT_NE(message(header + "r,1,x,5,0,0,none\n").find("s.csv:2: malformed begin_sample 'x'"), std::string::npos);
+  EXPECT_NE(message(header + "r,1,1\n").find("s.csv:2: expected 7 columns"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace cep::trainer

@@ -1,0 +1,55 @@
+#pragma once
+// The subcommands of `cep-trainer` (batch training and registry administration).
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include "cep/trainer/training_job.hpp"
+
+namespace cep::trainer::cli {
+
+/// `import`: store a directory of CSV recordings (split from manifest.json when present).
+struct ImportOptions {
+  std::filesystem::path recordings;
+  std::filesystem::path registry = "var/cep.db";
+  std::string split;            ///< force this split for all ("" = from the manifest, else none)
+};
+int runImport(const ImportOptions& o, std::ostream& out);
+
+/// `train`: import (optional), run a training job in this process, print the summary.
+struct TrainOptions {
+  std::optional<std::filesystem::path> recordings;
+  std::filesystem::path registry = "var/cep.db";
+  std::optional<std::filesystem::path> spec_file;  ///< JSON TrainingSpec; command-line options override it
+  std::optional<std::filesystem::path> segments;   ///< reviewed segments CSV (TBM review step)
+  TrainingSpec spec;
+  bool activate = false;
+  bool quiet = false;
+};
+int runTrain(const TrainOptions& o, std::ostream& out);
+
+/// `segments`: the TBM review step's export (detected segments to correct by hand).
+struct SegmentsOptions {
+  std::filesystem::path recordings;
+  std::filesystem::path out;
+  double tbm_k = 8.0;
+  std::size_t merge_gap = 50;
+};
+int runSegments(const SegmentsOptions& o, std::ostream& out);
+
+/// Registry administration.
+int runListModels(const std::filesystem::path& registry, std::ostream& out);
+int runListRecordings(const std::filesystem::path& registry, std::ostream& out);
+int runListJobs(const std::filesystem::path& registry, std::ostream& out);
+int runShowModel(const std::filesystem::path& registry, std::int64_t version, std::ostream& out);
+int runExport(const std::filesystem::path& registry, std::int64_t version, const std::filesystem::path& artifact,
+              const std::optional<std::filesystem::path>& report, std::ostream& out);
+int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason,
+                std::ostream& out);
+int runRollback(const std::filesystem::path& registry, const std::string& reason, std::ostream& out);
+int runAudit(const std::filesystem::path& registry, std::ostream& out);
+
+}  // namespace cep::trainer::cli

@@ -1,0 +1,164 @@
+// cep-trainer — turns labelled recordings into published, versioned models (batch jobs and
+// the gRPC trainer service), and administers the model registry.
+#include <CLI/CLI.hpp>
+
+#include <exception>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "cep/core/error.hpp"
+#include "cep/trainer/trainer_service.hpp"
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  using namespace cep::trainer;
+  using namespace cep::trainer::cli;
+  CLI::App app{"cep-trainer — train contact type classifiers and manage the model registry"};
+  app.require_subcommand(1);
+  app.fallthrough();  // `cep-trainer serve --registry P` as well as `cep-trainer --registry P serve`
+  std::string registry = "var/cep.db";
+  app.add_option("--registry", registry, "Registry database (SQLite file)")->capture_default_str();
+
+  ImportOptions io;
+  auto* import = app.add_subcommand("import", "Import a directory of CSV recordings into the registry");
+  import->add_option("--recordings", io.recordings, "Directory of .csv recordings (manifest.json gives the split)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  import->add_option("--split", io.split, "Assign this split to every recording (train or test)")
+      ->check(CLI::IsMember({"train", "test"}));
+
+  TrainOptions to;
+  std::string method = "tbm", select_by = "grouped";
+  std::vector<double> log2_c = to.spec.log2_c, log2_gamma = to.spec.log2_gamma;
+  std::optional<double> margin;
+  std::string spec_file;
+  auto* train = app.add_subcommand("train", "Train a model (thesis Alg. 1) and publish it as staged");
+  train->add_option("--recordings", to.recordings, "Import this directory first")->check(CLI::ExistingDirectory);
+  train->add_option("--spec", spec_file, "Training spec JSON (options given here override it)")
+      ->check(CLI::ExistingFile);
+  auto* method_opt = train->add_option("--method", method, "tbm, dbm or hybrid")->check(CLI::IsMember({"tbm", "dbm", "hybrid"}))->capture_default_str();
+  auto* window_opt = train->add_option("--window", to.spec.features.window, "Window N [samples]")->capture_default_str();
+  auto* kappa_opt = train->add_option("--kappa", to.spec.features.lag, "Autocorrelation lag [samples]")->capture_default_str();
+  auto* omega_opt = train->add_option("--omega-max", to.spec.features.omega_max_hz, "Spectral band upper bound [Hz]")->capture_default_str();
+  auto* k_opt = train->add_option("--tbm-k", to.spec.tbm_k, "TBM threshold [free-air sigmas]")->capture_default_str();
+  auto* stride_opt = train->add_option("--stride", to.spec.stride, "Samples between training windows")->capture_default_str();
+  auto* folds_opt = train->add_option("--folds", to.spec.folds, "k of k-fold CV")->capture_default_str();
+  auto* c_opt = train->add_option("--log2-c", log2_c, "Grid of log2 C (comma-separated)")->delimiter(',');
+  auto* g_opt = train->add_option("--log2-gamma", log2_gamma, "Grid of log2 gamma (comma-separated)")->delimiter(',');
+  auto* sel_opt = train->add_option("--select-by", select_by, "CV that picks (C, gamma): grouped or random")
+                      ->check(CLI::IsMember({"grouped", "random"}))
+                      ->capture_default_str();
+  auto* both_opt = train->add_flag("--full-grid-both", to.spec.full_grid_both, "Run the whole grid for both CV kinds");
+  auto* split_opt = train->add_option("--split", to.spec.split, "Registry recordings to use: train, test or all")->capture_default_str();
+  auto* seed_opt = train->add_option("--seed", to.spec.seed, "Seed of folds and sampling")->capture_default_str();
+  auto* threads_opt = train->add_option("--threads", to.spec.threads, "CV worker threads (0 = all cores)")->capture_default_str();
+  auto* analysis_opt = train->add_flag("--analysis", to.spec.analysis, "Parameter sweep (N, kappa, omega_max) and MRMR/ReliefF rankings");
+  auto* balance_opt = train->add_option("--balance-classes", to.spec.balance_classes, "Weight C by class frequency (true/false)")->capture_default_str();
+  auto* margin_opt = train->add_option("--auto-activate-margin", margin,
+                                       "Activate if grouped-CV mean recall beats the active model by this (0..1)");
+  train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);
+  train->add_flag("--activate", to.activate, "Activate the new model right away (audited)");
+  train->add_flag("--quiet", to.quiet, "No progress output");
+
+  SegmentsOptions so;
+  auto* segments = app.add_subcommand("segments", "Export TBM-detected segments for review (thesis' labelling step)");
+  segments->add_option("--recordings", so.recordings, "Directory of .csv recordings")->required()->check(CLI::ExistingDirectory);
+  segments->add_option("--out", so.out, "Segments CSV to write")->required();
+  segments->add_option("--tbm-k", so.tbm_k, "TBM threshold [free-air sigmas]")->capture_default_str();
+  segments->add_option("--merge-gap", so.merge_gap, "Bridge gaps shorter than this [samples]")->capture_default_str();
+
+  auto* models = app.add_subcommand("models", "List the models in the registry");
+  auto* recordings = app.add_subcommand("recordings", "List the recordings in the registry");
+  auto* jobs = app.add_subcommand("jobs", "List training jobs");
+  auto* audit = app.add_subcommand("audit", "Show the audit log of activations and rollbacks");
+  std::int64_t version = 0;
+  auto* show = app.add_subcommand("show", "Show a model's parameters and cross-validation results");
+  show->add_option("version", version, "Model version")->required();
+  std::string export_out;
+  std::optional<std::string> report_out;
+  auto* exp = app.add_subcommand("export", "Write a model's artifact (and report) to files");
+  exp->add_option("version", version, "Model version")->required();
+  exp->add_option("--out", export_out, "Artifact file (.cepmodel)")->required();
+  exp->add_option("--report", report_out, "HTML report file");
+  std::string reason;
+  auto* activate = app.add_subcommand("activate", "Make a model the active one (audited)");
+  activate->add_option("version", version, "Model version")->required();
+  activate->add_option("--reason", reason, "Recorded in the audit log");
+  auto* rollback = app.add_subcommand("rollback", "Re-activate the model that was active before the current one");
+  rollback->add_option("--reason", reason, "Recorded in the audit log");
+
+  TrainerServer::Options serve_opt;
+  auto* serve = app.add_subcommand("serve", "Run the gRPC Trainer and Registry services");
+  serve->add_option("--listen", serve_opt.listen, "Address to listen on (host:port; port 0 picks one)")->capture_default_str();
+
+  CLI11_PARSE(app, argc, argv);
+  // Logs go to stderr; stdout carries results (and `serve`'s "listening on" line).
+  spdlog::set_default_logger(spdlog::stderr_color_mt("cep-trainer"));
+  try {
+    if (*import) {
+      io.registry = registry;
+      return runImport(io, std::cout);
+    }
+    if (*train) {
+      to.registry = registry;
+      if (!spec_file.empty()) {
+        std::ifstream f(spec_file);
+        std::stringstream s;
+        s << f.rdbuf();
+        const TrainingSpec file_spec = parseTrainingSpec(s.str());
+        // Options given on the command line override the file.
+        TrainingSpec merged = file_spec;
+        if (method_opt->count()) merged.method = *cep::parseDetectionMethod(method);
+        if (window_opt->count()) merged.features.window = to.spec.features.window;
+        if (kappa_opt->count()) merged.features.lag = to.spec.features.lag;
+        if (omega_opt->count()) merged.features.omega_max_hz = to.spec.features.omega_max_hz;
+        if (k_opt->count()) merged.tbm_k = to.spec.tbm_k;
+        if (stride_opt->count()) merged.stride = to.spec.stride;
+        if (folds_opt->count()) merged.folds = to.spec.folds;
+        if (c_opt->count()) merged.log2_c = log2_c;
+        if (g_opt->count()) merged.log2_gamma = log2_gamma;
+        if (sel_opt->count()) merged.select_by = *parseCvKind(select_by);
+        if (both_opt->count()) merged.full_grid_both = true;
+        if (split_opt->count()) merged.split = to.spec.split;
+        if (seed_opt->count()) merged.seed = to.spec.seed;
+        if (threads_opt->count()) merged.threads = to.spec.threads;
+        if (analysis_opt->count()) merged.analysis = true;
+        if (balance_opt->count()) merged.balance_classes = to.spec.balance_classes;
+        if (margin_opt->count()) merged.auto_activate_margin = margin;
+        to.spec = merged;
+      } else {
+        to.spec.method = *cep::parseDetectionMethod(method);
+        to.spec.log2_c = log2_c;
+        to.spec.log2_gamma = log2_gamma;
+        to.spec.select_by = *parseCvKind(select_by);
+        to.spec.auto_activate_margin = margin;
+      }
+      if (to.spec.split == "all") to.spec.split = "";
+      return runTrain(to, std::cout);
+    }
+    if (*segments) return runSegments(so, std::cout);
+    if (*models) return runListModels(registry, std::cout);
+    if (*recordings) return runListRecordings(registry, std::cout);
+    if (*jobs) return runListJobs(registry, std::cout);
+    if (*audit) return runAudit(registry, std::cout);
+    if (*show) return runShowModel(registry, version, std::cout);
+    if (*exp) {
+      return runExport(registry, version, export_out,
+                       report_out ? std::optional<std::filesystem::path>(*report_out) : std::nullopt, std::cout);
+    }
+    if (*activate) return runActivate(registry, version, reason.empty() ? "cep-trainer activate" : reason, std::cout);
+    if (*rollback) return runRollback(registry, reason.empty() ? "cep-trainer rollback" : reason, std::cout);
+    if (*serve) {
+      serve_opt.registry = registry;
+      return runServe(serve_opt);
+    }
+  } catch (const std::exception& e) {
+    std::cerr << e.what() << '\n';
+    return 2;
+  }
+  return 0;
+}

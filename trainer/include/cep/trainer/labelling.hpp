@@ -1,0 +1,105 @@
+#pragma once
+/// @file
+/// Labelling (thesis Alg. 1, SPEC §5–§6): from recordings to labelled training windows, with
+/// the contact event detector the model will run online.
+///   TBM: thresholds from the free-air runs; windows inside detected events are labelled with
+///        the recording's class (or the ground truth), detections outside true contact `none`.
+///   DBM: distance to the task's reference run; changepoints with K = 2 x `contacts` give the
+///        events (windows slid between the boundaries); the online threshold is the mean
+///        distance at the changepoints; detections outside those events (at dbm_none_factor
+///        of the threshold) give `none`.
+
+#include <cstddef>
+#include <functional>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "cep/core/changepoints.hpp"
+#include "cep/core/contact_event.hpp"
+#include "cep/core/distance_detector.hpp"
+#include "cep/core/feature_extractor.hpp"
+#include "cep/core/model_artifact.hpp"
+#include "cep/core/recording.hpp"
+#include "cep/core/threshold_detector.hpp"
+#include "cep/core/training_set.hpp"
+
+namespace cep::trainer {
+
+/// One recording to label, with the reference run of its task (DBM; may be null for TBM).
+struct LabellingInput {
+  std::string name;
+  const Recording* recording = nullptr;
+  const Recording* reference = nullptr;
+};
+
+/// One segment of the thesis' review step: a detected event of a recording with the label a
+/// person gave it (`none` marks a false detection).
+struct ReviewedSegment {
+  std::string recording;         ///< recording name
+  ContactEvent event;            ///< [begin, end) sample range
+  ContactClass label = ContactClass::kNone;
+};
+
+struct LabellingConfig {
+  DetectionMethod method = DetectionMethod::kTbm;
+  FeatureConfig features;         ///< window N, kappa, omega_max, sample rate
+  ChannelSet channels;            ///< channels of the model (features and detectors)
+  double tbm_k = 8.0;             ///< TBM threshold in free-air standard deviations
+  std::size_t merge_gap = 50;     ///< [samples]
+  std::size_t stride = 10;        ///< [samples] between windows inside an event
+  std::size_t min_segment = 10;   ///< [samples] changepoint minimum segment length
+  /// DBM `none` windows: detections at this fraction of the online threshold outside the
+  /// changepoint events (the near-threshold noise the classifier must learn to reject; at the
+  /// full threshold a well-matched reference gives almost none). 1 = only real false detections.
+  double dbm_none_factor = 0.5;
+  unsigned threads = 0;           ///< recordings labelled in parallel (0 = all cores)
+  /// Reviewed segments (TBM): a recording named here takes its windows from these segments and
+  /// their labels instead of the detector and its ground truth.
+  std::vector<ReviewedSegment> reviewed;
+};
+
+/// Per-recording outcome of labelling.
+struct LabelledRecording {
+  std::string name;
+  std::optional<ContactClass> recording_class;  ///< from `kind`
+  std::vector<ContactEvent> events;             ///< events windows were taken from (detected / changepoints)
+  std::size_t windows = 0;                      ///< rows added to the training set
+  bool used = false;                            ///< false when skipped (see note)
+  std::string note;                             ///< why skipped, or what was noteworthy
+};
+
+/// The labelled windows plus the detector the model will run.
+struct Labelling {
+  TrainingSet set;                              ///< group = index into the inputs
+  std::optional<ThresholdDetector> tbm;
+  std::optional<DistanceDetector> dbm;
+  std::vector<LabelledRecording> recordings;    ///< one per input, same order
+};
+
+/// Called after each recording with (done, total).
+using LabellingProgress = std::function<void(std::size_t done, std::size_t total)>;
+
+/// Labels `inputs` for `config.method` (kTbm or kDbm). Free-air recordings (kind free_air)
+/// fit the detector (TBM thresholds; DBM scales) and, through the detector's false
+/// positives, give `none` windows. For DBM, recordings of kind task_contact are skipped (their
+/// reference has no task contact, so the DBM classes {none, control, collision} do not apply),
+/// as are windows whose ground truth is task_contact; every contact recording needs a reference
+/// and metadata `contacts`. Throws InvalidArgument naming the recording when there is no
+/// free-air recording, a recording lacks a model channel, a DBM recording lacks its reference
+/// or `contacts`, or its changepoints cannot be found.
+Labelling labelRecordings(std::span<const LabellingInput> inputs, const LabellingConfig& config,
+                          const LabellingProgress& progress = {});
+
+/// The thesis' review step for recordings without ground truth: the segments the detector
+/// found, as CSV rows `recording,event,begin_sample,end_sample,begin_s,end_s,label` (label =
+/// the recording's class, to be corrected by a person; `none` drops a false detection).
+std::string segmentsCsv(const Labelling& labelling, std::span<const LabellingInput> inputs);
+
+/// Parses a corrected segments file (segmentsCsv() format). Throws InvalidArgument naming the
+/// line for a malformed row, an unknown label, or begin >= end.
+std::vector<ReviewedSegment> parseSegmentsCsv(std::string_view csv, const std::string& source);
+
+}  // namespace cep::trainer

@@ -1,0 +1,62 @@
+#pragma once
+/// @file
+/// The trainer service (`cep-trainer serve`, issue #4 §7): the gRPC services `cep.v1.Trainer`
+/// (recording upload, training jobs and their progress) and `cep.v1.Registry` (models,
+/// activation, rollback, the active-model stream) on one listening address, backed by the
+/// SQLite registry. Training jobs run one at a time on a worker thread.
+///
+/// Server streams (WatchJob, WatchActiveModel) poll the registry file, so they also report
+/// changes made by other processes (e.g. `cep-trainer activate` from the CLI).
+
+#include <cstddef>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+namespace cep::trainer {
+
+class TrainerServer {
+ public:
+  struct Options {
+    std::string listen = "127.0.0.1:50061";                 ///< host:port; port 0 = any free port (see port())
+    std::filesystem::path registry = "var/cep.db";          ///< registry file (created if missing)
+    std::size_t max_upload_bytes = std::size_t{256} << 20;  ///< [bytes] largest accepted recording upload
+    int poll_ms = 200;                                      ///< [ms] how often server streams poll the registry
+    int shutdown_grace_ms = 2000;                           ///< [ms] how long shutdown() lets running calls finish
+  };
+
+  /// Checks the options (InvalidArgument for an empty listen address, poll_ms < 1, max_upload_bytes 0).
+  explicit TrainerServer(Options options);
+  /// Shuts down (as shutdown()) if still running.
+  ~TrainerServer();
+  TrainerServer(const TrainerServer&) = delete;
+  TrainerServer& operator=(const TrainerServer&) = delete;
+
+  /// Opens the registry, marks the jobs a previous trainer left queued or running as
+  /// interrupted, starts the job worker and the gRPC server. Throws RegistryError when the
+  /// registry cannot be opened, Error when the address cannot be bound or start() was called before.
+  void start();
+  /// The port actually bound (the chosen one for port 0); 0 before start().
+  int port() const noexcept;
+  /// The address clients connect to: the listen host with the bound port ("127.0.0.1:50061").
+  std::string address() const;
+  /// Graceful and bounded: new calls are refused, open streams end (UNAVAILABLE), running
+  /// calls get Options::shutdown_grace_ms, the running job is cancelled, queued jobs end
+  /// interrupted, the worker is joined. Idempotent; safe to call from another thread than start().
+  void shutdown();
+  /// Blocks until shutdown() has completed (returns at once if the server never started).
+  void wait();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// `cep-trainer serve`: starts a TrainerServer, logs the address (spdlog) and prints
+/// "cep-trainer: listening on HOST:PORT" to stdout (flushed; scripts and tests read the port
+/// from it), then serves until SIGINT or SIGTERM and shuts down gracefully. Blocks SIGINT and
+/// SIGTERM in the calling thread (call it before starting other threads). Returns the process
+/// exit code: 0 after a signal, 1 when the server could not start (the reason is logged).
+int runServe(const TrainerServer::Options& options);
+
+}  // namespace cep::trainer

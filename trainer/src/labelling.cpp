@@ -1,0 +1,304 @@
+#include "cep/trainer/labelling.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <charconv>
+#include <exception>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "cep/core/error.hpp"
+#include "cep/core/number_format.hpp"
+
+namespace cep::trainer {
+namespace {
+
+unsigned workerCount(unsigned requested, std::size_t jobs) {
+  unsigned n = requested != 0 ? requested : std::max(1u, std::thread::hardware_concurrency());
+  return static_cast<unsigned>(std::min<std::size_t>(n, std::max<std::size_t>(jobs, 1)));
+}
+
+/// Runs body(i) for i in [0, count) on `threads` workers; rethrows the first exception.
+template <typename Body>
+void parallelFor(std::size_t count, unsigned threads, Body&& body) {
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto worker = [&] {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= count) return;
+      try {
+        body(i);
+      } catch (...) {
+        std::lock_guard lock(error_mutex);
+        if (!error) error = std::current_exception();
+        next.store(count);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+bool isFreeAir(const Recording& r) { return r.meta("kind").value_or("") == "free_air"; }
+
+/// Events of `extra` that do not overlap any event of `base`.
+std::vector<ContactEvent> outside(const std::vector<ContactEvent>& extra, const std::vector<ContactEvent>& base) {
+  std::vector<ContactEvent> out;
+  for (const auto& e : extra) {
+    const bool overlaps = std::any_of(base.begin(), base.end(),
+                                      [&](const ContactEvent& b) { return e.begin < b.end && b.begin < e.end; });
+    if (!overlaps) out.push_back(e);
+  }
+  return out;
+}
+
+std::size_t contactsOf(const LabellingInput& in) {
+  const auto v = in.recording->meta("contacts");
+  std::size_t n = 0;
+  if (!v) throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no metadata 'contacts'");
+  const auto [p, ec] = std::from_chars(v->data(), v->data() + v->size(), n);
+  if (ec != std::errc() || p != v->data() + v->size()) {
+    throw InvalidArgument("labelling: recording '" + in.name + "' has a malformed 'contacts' value '" + *v + "'");
+  }
+  return n;
+}
+
+/// Rows of `part` appended to `set`, dropping rows of class `drop` if given.
+std::size_t appendRows(TrainingSet& set, const TrainingSet& part, std::optional<ContactClass> drop) {
+  std::size_t added = 0;
+  for (std::size_t i = 0; i < part.size(); ++i) {
+    if (drop && part.y[i] == static_cast<int>(*drop)) continue;
+    set.x.appendRow(part.x.row(i));
+    set.y.push_back(part.y[i]);
+    set.group.push_back(part.group[i]);
+    set.sample.push_back(part.sample[i]);
+    ++added;
+  }
+  return added;
+}
+
+}  // namespace
+
+Labelling labelRecordings(std::span<const LabellingInput> inputs, const LabellingConfig& config,
+                          const LabellingProgress& progress) {
+  if (config.method != DetectionMethod::kTbm && config.method != DetectionMethod::kDbm) {
+    throw InvalidArgument("labelling: method must be tbm or dbm, not " + std::string(toString(config.method)));
+  }
+  if (config.stride == 0) throw InvalidArgument("labelling: stride must be at least 1 sample");
+  if (!(config.tbm_k > 0.0)) throw InvalidArgument("labelling: tbm_k must be > 0");
+  if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
+    throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
+  }
+  std::vector<Recording> free_air;
+  for (const auto& in : inputs) {
+    if (in.recording == nullptr) throw InvalidArgument("labelling: input '" + in.name + "' has no recording");
+    if (!in.recording->channels.covers(config.channels)) {
+      throw InvalidArgument("labelling: recording '" + in.name + "' lacks model channels " +
+                            config.channels.missing(in.recording->channels));
+    }
+    if (isFreeAir(*in.recording)) free_air.push_back(*in.recording);
+  }
+  if (free_air.empty()) {
+    throw InvalidArgument("labelling: no free-air recording (kind: free_air) to fit the contact event detector");
+  }
+
+  Labelling out;
+  out.recordings.resize(inputs.size());
+  const bool dbm = config.method == DetectionMethod::kDbm;
+  const unsigned threads = workerCount(config.threads, inputs.size());
+  ChangepointOptions cp_options;
+  cp_options.min_length = config.min_segment;
+
+  // Detector and, for DBM, the changepoint events of every contact recording.
+  std::vector<std::vector<ContactEvent>> cp_events(inputs.size());
+  std::vector<std::vector<double>> distances(inputs.size());
+  if (!dbm) {
+    out.tbm = ThresholdDetector::fit(free_air, config.tbm_k);
+  } else {
+    const auto scales = DistanceDetector::fitScales(free_air, config.channels);
+    const DistanceDetector unthresholded(config.channels, scales, 0.0);
+    std::vector<std::vector<std::size_t>> cps(inputs.size());
+    parallelFor(inputs.size(), threads, [&](std::size_t i) {
+      const LabellingInput& in = inputs[i];
+      LabelledRecording& lr = out.recordings[i];
+      lr.name = in.name;
+      lr.recording_class = recordingClass(*in.recording);
+      if (isFreeAir(*in.recording)) return;
+      if (lr.recording_class == ContactClass::kTaskContact) return;
+      if (in.reference == nullptr) {
+        throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no reference run (metadata 'reference')");
+      }
+      const std::size_t contacts = contactsOf(in);
+      distances[i] = unthresholded.distances(*in.recording, *in.reference);
+      if (contacts == 0) return;
+      try {
+        const ChangepointResult r = findChangepoints(distances[i], 2 * contacts, cp_options);
+        cps[i] = r.changepoints;
+        cp_events[i] = DistanceDetector::eventsFromChangepoints(r.changepoints);
+      } catch (const Error& e) {
+        throw InvalidArgument("labelling: changepoints of recording '" + in.name + "': " + e.what());
+      }
+    });
+    std::vector<std::vector<double>> d_used;
+    std::vector<std::vector<std::size_t>> cp_used;
+    for (std::size_t i = 0; i < inputs.size(); ++i) {
+      if (cps[i].empty()) continue;
+      d_used.push_back(distances[i]);
+      cp_used.push_back(cps[i]);
+    }
+    if (cp_used.empty()) {
+      throw InvalidArgument("labelling: DBM needs at least one control-contact or collision recording with contacts");
+    }
+    out.dbm = DistanceDetector(config.channels, scales, DistanceDetector::thresholdFromChangepoints(d_used, cp_used));
+  }
+
+  // Windows, recording by recording (in parallel), merged in input order.
+  std::vector<TrainingSet> parts(inputs.size());
+  std::atomic<std::size_t> done{0};
+  std::mutex progress_mutex;
+  parallelFor(inputs.size(), threads, [&](std::size_t i) {
+    const LabellingInput& in = inputs[i];
+    const Recording& r = *in.recording;
+    LabelledRecording& lr = out.recordings[i];
+    lr.name = in.name;
+    lr.recording_class = recordingClass(r);
+    const bool free = isFreeAir(r);
+    std::vector<ContactEvent> events;
+    std::vector<ContactEvent> false_detections;
+    std::vector<const ReviewedSegment*> reviewed;
+    for (const auto& seg : config.reviewed) {
+      if (seg.recording != in.name) continue;
+      if (seg.event.end > r.frames.size()) {
+        throw InvalidArgument("labelling: reviewed segment [" + std::to_string(seg.event.begin) + ", " +
+                              std::to_string(seg.event.end) + ") is outside recording '" + in.name + "' (" +
+                              std::to_string(r.frames.size()) + " samples)");
+      }
+      reviewed.push_back(&seg);
+    }
+    if (!reviewed.empty()) {
+      // The person's labels replace detector and ground truth: label a copy without ground truth.
+      Recording unlabelled = r;
+      unlabelled.labels.clear();
+      unlabelled.events.clear();
+      FeatureConfig fc = config.features;
+      fc.sample_rate_hz = r.sampleRateHz();
+      const FeatureMatrix x = extractFeatures(unlabelled, fc, config.channels);
+      for (const ReviewedSegment* seg : reviewed) {
+        const ContactEvent e[] = {seg->event};
+        appendEventWindows(parts[i], unlabelled, x, fc.window - 1, e, seg->label, config.stride, i);
+        lr.events.push_back(seg->event);
+      }
+      lr.note = "labelled from " + std::to_string(reviewed.size()) + " reviewed segments";
+    } else if (!dbm) {
+      events = out.tbm->detect(r, config.merge_gap);
+    } else if (lr.recording_class == ContactClass::kTaskContact) {
+      lr.note = "skipped: task-contact recordings are not DBM classes (their reference has no task contact)";
+    } else if (free) {
+      // Free-air runs are references; their own DBM detections (against themselves) are empty.
+      if (in.reference != nullptr) events = out.dbm->detect(r, *in.reference, config.merge_gap);
+    } else {
+      events = cp_events[i];
+      const DistanceDetector near(config.channels, out.dbm->scales(), out.dbm->threshold() * config.dbm_none_factor);
+      false_detections = outside(near.detect(r, *in.reference, config.merge_gap), events);
+    }
+    if (!events.empty() || !false_detections.empty()) {
+      FeatureConfig fc = config.features;
+      fc.sample_rate_hz = r.sampleRateHz();
+      const FeatureMatrix x = extractFeatures(r, fc, config.channels);
+      const std::size_t first = fc.window - 1;
+      TrainingSet& part = parts[i];
+      appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i);
+      appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
+    }
+    lr.events.insert(lr.events.end(), events.begin(), events.end());
+    lr.events.insert(lr.events.end(), false_detections.begin(), false_detections.end());
+    std::sort(lr.events.begin(), lr.events.end(),
+              [](const ContactEvent& a, const ContactEvent& b) { return a.begin < b.begin; });
+    const std::size_t n = done.fetch_add(1) + 1;
+    if (progress) {
+      std::lock_guard lock(progress_mutex);
+      progress(n, inputs.size());
+    }
+  });
+  const std::optional<ContactClass> drop =
+      dbm ? std::optional<ContactClass>(ContactClass::kTaskContact) : std::nullopt;
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    LabelledRecording& lr = out.recordings[i];
+    lr.windows = appendRows(out.set, parts[i], drop);
+    lr.used = lr.windows > 0;
+    if (!lr.used && lr.note.empty()) lr.note = lr.events.empty() ? "no detected event" : "no window inside its events";
+  }
+  return out;
+}
+
+std::string segmentsCsv(const Labelling& labelling, std::span<const LabellingInput> inputs) {
+  std::string out = "recording,event,begin_sample,end_sample,begin_s,end_s,label\n";
+  for (std::size_t i = 0; i < inputs.size() && i < labelling.recordings.size(); ++i) {
+    const LabelledRecording& lr = labelling.recordings[i];
+    const Recording& r = *inputs[i].recording;
+    int id = 0;
+    for (const auto& e : lr.events) {
+      if (e.begin >= e.end || e.end > r.frames.size()) continue;
+      out += inputs[i].name + ',' + std::to_string(++id) + ',' + std::to_string(e.begin) + ',' +
+             std::to_string(e.end) + ',';
+      appendShortest(out, r.frames[e.begin].t);
+      out += ',';
+      appendShortest(out, r.frames[e.end - 1].t);
+      out += ',';
+      out += toString(lr.recording_class.value_or(ContactClass::kNone));
+      out += '\n';
+    }
+  }
+  return out;
+}
+
+std::vector<ReviewedSegment> parseSegmentsCsv(std::string_view csv, const std::string& source) {
+  std::vector<ReviewedSegment> out;
+  std::istringstream in{std::string(csv)};
+  std::string line;
+  std::size_t line_no = 0;
+  auto fail = [&](const std::string& why) {
+    throw InvalidArgument(source + ":" + std::to_string(line_no) + ": " + why);
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty() || line[0] == '#') continue;
+    std::vector<std::string> cells;
+    std::size_t start = 0;
+    for (;;) {
+      const std::size_t comma = line.find(',', start);
+      cells.push_back(line.substr(start, comma - start));
+      if (comma == std::string::npos) break;
+      start = comma + 1;
+    }
+    if (line_no == 1 && !cells.empty() && cells[0] == "recording") continue;  // header
+    if (cells.size() != 7) fail("expected 7 columns (recording,event,begin_sample,end_sample,begin_s,end_s,label), got " +
+                                std::to_string(cells.size()));
+    auto parseIndex = [&](const std::string& s, const char* what) {
+      std::size_t v = 0;
+      const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+      if (ec != std::errc() || p != s.data() + s.size()) fail(std::string("malformed ") + what + " '" + s + "'");
+      return v;
+    };
+    ReviewedSegment seg;
+    seg.recording = cells[0];
+    if (seg.recording.empty()) fail("empty recording name");
+    seg.event.begin = parseIndex(cells[2], "begin_sample");
+    seg.event.end = parseIndex(cells[3], "end_sample");
+    if (seg.event.begin >= seg.event.end) fail("begin_sample must be < end_sample");
+    const auto label = parseContactClass(cells[6]);
+    if (!label) fail("unknown label '" + cells[6] + "' (none, task_contact, control_contact, collision)");
+    seg.label = *label;
+    out.push_back(std::move(seg));
+  }
+  return out;
+}
+
+}  // namespace cep::trainer

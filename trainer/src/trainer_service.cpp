@@ -1,0 +1,732 @@
+#include "cep/trainer/trainer_service.hpp"
+
+#include <grpcpp/grpcpp.h>
+#include <pthread.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <csignal>
+#include <cstdio>
+#include <ctime>
+#include <deque>
+#include <exception>
+#include <iostream>
+#include <mutex>
+#include <optional>
+#include <string_view>
+#include <thread>
+#include <utility>
+#include <vector>
+
+#include "cep/core/error.hpp"
+#include "cep/registry/registry.hpp"
+#include "cep/trainer/training_job.hpp"
+#include "cep/v1/registry.grpc.pb.h"
+#include "cep/v1/trainer.grpc.pb.h"
+
+namespace cep::trainer {
+namespace {
+
+namespace pb = ::cep::v1;
+using registry::JobInfo;
+using registry::JobState;
+using registry::ModelInfo;
+using registry::ModelStatus;
+using registry::RecordingInfo;
+using registry::Registry;
+using registry::RegistryError;
+using Clock = std::chrono::steady_clock;
+
+// --- Conversions between registry rows and messages (the only place that knows both) ------
+
+/// "2026-12-12T17:03:00.123Z" -> ms since the Unix epoch; 0 for "" or an unreadable value.
+std::int64_t unixMs(const std::string& iso) {
+  if (iso.empty()) return 0;
+  std::tm tm{};
+  int ms = 0;
+  const int n = std::sscanf(iso.c_str(), "%d-%d-%dT%d:%d:%d.%dZ", &tm.tm_year, &tm.tm_mon, &tm.tm_mday, &tm.tm_hour,
+                            &tm.tm_min, &tm.tm_sec, &ms);
+  if (n < 6) return 0;
+  tm.tm_year -= 1900;
+  tm.tm_mon -= 1;
+  return static_cast<std::int64_t>(timegm(&tm)) * 1000 + (n == 7 ? ms : 0);
+}
+
+void fillChannels(const std::string& comma_separated, pb::ChannelSet* out) {
+  std::string_view rest = comma_separated;
+  while (!rest.empty()) {
+    const auto comma = rest.find(',');
+    const auto column = rest.substr(0, comma);
+    if (!column.empty()) out->add_columns(std::string(column));
+    if (comma == std::string_view::npos) break;
+    rest.remove_prefix(comma + 1);
+  }
+}
+
+pb::DetectionMethod toProtoMethod(const std::string& method) {
+  if (method == "tbm") return pb::DETECTION_METHOD_TBM;
+  if (method == "dbm") return pb::DETECTION_METHOD_DBM;
+  if (method == "hybrid") return pb::DETECTION_METHOD_HYBRID;
+  return pb::DETECTION_METHOD_UNSPECIFIED;
+}
+
+pb::JobState toProto(JobState s) {
+  switch (s) {
+    case JobState::kQueued:
+      return pb::JOB_STATE_QUEUED;
+    case JobState::kRunning:
+      return pb::JOB_STATE_RUNNING;
+    case JobState::kSucceeded:
+      return pb::JOB_STATE_SUCCEEDED;
+    case JobState::kFailed:
+      return pb::JOB_STATE_FAILED;
+    case JobState::kCancelled:
+      return pb::JOB_STATE_CANCELLED;
+    case JobState::kInterrupted:
+      return pb::JOB_STATE_INTERRUPTED;
+  }
+  return pb::JOB_STATE_UNSPECIFIED;
+}
+
+pb::ModelStatus toProto(ModelStatus s) {
+  switch (s) {
+    case ModelStatus::kStaged:
+      return pb::MODEL_STATUS_STAGED;
+    case ModelStatus::kActive:
+      return pb::MODEL_STATUS_ACTIVE;
+    case ModelStatus::kRetired:
+      return pb::MODEL_STATUS_RETIRED;
+  }
+  return pb::MODEL_STATUS_UNSPECIFIED;
+}
+
+void toProto(const RecordingInfo& r, pb::RecordingInfo* out) {
+  out->set_id(r.id);
+  out->set_name(r.name);
+  out->set_robot(r.robot);
+  out->set_task(r.task);
+  out->set_kind(r.kind);
+  out->set_reference(r.reference);
+  out->set_split(r.split);
+  out->set_contacts(r.contacts);
+  out->set_sample_rate_hz(r.sample_rate_hz);
+  fillChannels(r.channels, out->mutable_channels());
+  out->set_samples(r.samples);
+  out->set_has_ground_truth(r.has_ground_truth);
+  out->set_sha256(r.sha256);
+  out->set_bytes(r.bytes);
+  out->set_imported_at_unix_ms(unixMs(r.imported_at));
+}
+
+void toProto(const JobInfo& j, pb::Job* out) {
+  out->set_id(j.id);
+  out->set_kind(j.kind);
+  out->set_spec_json(j.spec_json);
+  out->set_state(toProto(j.state));
+  out->set_progress(j.progress);
+  out->set_stage(j.stage);
+  out->set_error(j.error);
+  out->set_created_at_unix_ms(unixMs(j.created_at));
+  out->set_started_at_unix_ms(unixMs(j.started_at));
+  out->set_finished_at_unix_ms(unixMs(j.finished_at));
+  out->set_model_version(j.model_version.value_or(0));
+}
+
+void toProto(const ModelInfo& m, pb::Model* out) {
+  out->set_version(m.version);
+  out->set_method(toProtoMethod(m.method));
+  out->set_params_json(m.params_json);
+  fillChannels(m.channels, out->mutable_channels());
+  for (const auto& [id, sha] : m.training_recordings) {
+    auto* ref = out->add_training_recordings();
+    ref->set_recording_id(id);
+    ref->set_sha256(sha);
+  }
+  out->set_metrics_json(m.metrics_json);
+  out->set_analysis_json(m.analysis_json);
+  out->set_artifact_sha256(m.artifact_sha256);
+  out->set_artifact_bytes(m.artifact_bytes);
+  out->set_created_at_unix_ms(unixMs(m.created_at));
+  out->set_status(toProto(m.status));
+  out->set_parent_version(m.parent_version.value_or(0));
+  out->set_job_id(m.job_id.value_or(0));
+}
+
+// --- Errors: cep exceptions become a gRPC status here, and only here ---------------------
+
+grpc::Status status(grpc::StatusCode code, const std::string& message) {
+  return {code, message.rfind("cep: ", 0) == 0 ? message : "cep: " + message};
+}
+
+/// Runs a handler body; exceptions become statuses (unknown ids are checked by the handlers
+/// and reported as NOT_FOUND before the registry would throw).
+template <class Body>
+grpc::Status guarded(std::string_view rpc, Body&& body) noexcept {
+  try {
+    return body();
+  } catch (const RecordingError& e) {
+    return status(grpc::StatusCode::INVALID_ARGUMENT, e.what());
+  } catch (const InvalidArgument& e) {
+    return status(grpc::StatusCode::INVALID_ARGUMENT, e.what());
+  } catch (const RegistryError& e) {
+    return status(grpc::StatusCode::FAILED_PRECONDITION, e.what());
+  } catch (const std::exception& e) {
+    spdlog::error("{}: {}", rpc, e.what());
+    return status(grpc::StatusCode::INTERNAL, e.what());
+  } catch (...) {
+    spdlog::error("{}: unknown exception", rpc);
+    return status(grpc::StatusCode::INTERNAL, std::string(rpc) + ": unknown error");
+  }
+}
+
+std::string actorOf(const std::string& requested, const grpc::ServerContext& context) {
+  return requested.empty() ? "grpc:" + context.peer() : requested;
+}
+
+grpc::Status shuttingDown() {
+  return status(grpc::StatusCode::UNAVAILABLE, "the trainer is shutting down");
+}
+
+// --- Job progress into the registry --------------------------------------------------------
+
+/// JobControl of the worker: progress (monotonic, at most 5 writes per second) and log lines
+/// go to the job's registry row; cancelled() reads the flag CancelJob and shutdown set.
+class RegistryJobControl final : public JobControl {
+ public:
+  RegistryJobControl(Registry& registry, std::int64_t job_id, const std::atomic<bool>& cancel)
+      : registry_(registry), job_id_(job_id), cancel_(cancel) {}
+
+  void progress(double fraction, const std::string& stage) override {
+    const std::lock_guard lock(mu_);
+    fraction = std::clamp(fraction, 0.0, 1.0);
+    // Overall progress never goes backwards, whatever the order CV workers report in.
+    fraction = std::max(fraction, fraction_);
+    fraction_ = fraction;
+    const auto now = Clock::now();
+    if (wrote_once_ && now - last_write_ < kMinInterval && fraction < 1.0) return;
+    wrote_once_ = true;
+    last_write_ = now;
+    try {
+      registry_.updateJob(job_id_, fraction, stage);
+    } catch (const std::exception& e) {
+      // Not running (any more): the job's final state is written by runTrainingJob.
+      spdlog::debug("job {}: progress not recorded: {}", job_id_, e.what());
+    }
+  }
+
+  void log(const std::string& line) override {
+    spdlog::info("job {}: {}", job_id_, line);
+    try {
+      registry_.appendJobLog(job_id_, line);
+    } catch (const std::exception& e) {
+      spdlog::warn("job {}: log line not recorded: {}", job_id_, e.what());
+    }
+  }
+
+  bool cancelled() const override { return cancel_.load(); }
+
+ private:
+  static constexpr auto kMinInterval = std::chrono::milliseconds(200);
+  Registry& registry_;
+  std::int64_t job_id_;
+  const std::atomic<bool>& cancel_;
+  std::mutex mu_;
+  double fraction_ = 0.0;
+  bool wrote_once_ = false;
+  Clock::time_point last_write_{};
+};
+
+// --- State shared by the services and the worker -------------------------------------------
+
+struct Shared {
+  explicit Shared(TrainerServer::Options o) : options(std::move(o)) {}
+
+  TrainerServer::Options options;
+  std::unique_ptr<Registry> registry;         ///< handlers' connection
+  std::unique_ptr<Registry> worker_registry;  ///< the job worker's own connection (WAL: readers are not blocked)
+
+  std::mutex mu;
+  std::condition_variable queue_cv;  ///< the worker waits for jobs
+  std::condition_variable stop_cv;   ///< streams sleep between polls on it
+  std::deque<std::int64_t> queue;
+  std::optional<std::int64_t> current;  ///< the job the worker runs
+  std::atomic<bool> cancel_current{false};
+  bool stopping = false;
+
+  /// Sleeps one poll period; true when the server is shutting down.
+  bool sleepPoll() {
+    std::unique_lock lock(mu);
+    return stop_cv.wait_for(lock, std::chrono::milliseconds(options.poll_ms), [&] { return stopping; });
+  }
+};
+
+class TrainerService final : public pb::Trainer::Service {
+ public:
+  explicit TrainerService(Shared& shared) : s_(shared) {}
+
+  grpc::Status UploadRecording(grpc::ServerContext* context, grpc::ServerReader<pb::UploadRecordingChunk>* reader,
+                               pb::UploadRecordingResponse* response) override {
+    return guarded("UploadRecording", [&] {
+      pb::UploadRecordingChunk chunk;
+      if (!reader->Read(&chunk)) return status(grpc::StatusCode::INVALID_ARGUMENT, "empty upload: no header chunk");
+      if (chunk.payload_case() != pb::UploadRecordingChunk::kHeader) {
+        return status(grpc::StatusCode::INVALID_ARGUMENT,
+                      "upload: the first chunk must carry the header (name, split), not data");
+      }
+      const pb::UploadHeader header = chunk.header();
+      if (header.name().empty()) return status(grpc::StatusCode::INVALID_ARGUMENT, "upload: empty recording name");
+      const std::size_t limit = s_.options.max_upload_bytes;
+      const auto tooLarge = [&](std::uint64_t bytes) {
+        return status(grpc::StatusCode::RESOURCE_EXHAUSTED, "upload '" + header.name() + "': " + std::to_string(bytes) +
+                                                                " bytes exceed the limit of " + std::to_string(limit) +
+                                                                " bytes");
+      };
+      if (header.total_bytes() > limit) return tooLarge(header.total_bytes());
+      std::string csv;
+      csv.reserve(static_cast<std::size_t>(header.total_bytes()));
+      while (reader->Read(&chunk)) {
+        if (chunk.payload_case() == pb::UploadRecordingChunk::kHeader) {
+          return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': a second header chunk");
+        }
+        if (csv.size() + chunk.data().size() > limit) return tooLarge(csv.size() + chunk.data().size());
+        csv += chunk.data();
+      }
+      if (context->IsCancelled()) return status(grpc::StatusCode::CANCELLED, "upload cancelled by the client");
+      if (csv.empty()) {
+        return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': no data after the header");
+      }
+      if (header.total_bytes() != 0 && csv.size() != header.total_bytes()) {
+        return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': header announced " +
+                                                              std::to_string(header.total_bytes()) + " bytes, got " +
+                                                              std::to_string(csv.size()));
+      }
+      const registry::ImportResult result = s_.registry->importRecording(csv, header.name(), header.split());
+      spdlog::info("UploadRecording: '{}' ({} bytes) -> recording {}{}", header.name(), csv.size(), result.recording.id,
+                   result.duplicate ? " (duplicate)" : "");
+      toProto(result.recording, response->mutable_recording());
+      response->set_duplicate(result.duplicate);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status ListRecordings(grpc::ServerContext*, const pb::ListRecordingsRequest*,
+                              pb::ListRecordingsResponse* response) override {
+    return guarded("ListRecordings", [&] {
+      for (const auto& r : s_.registry->listRecordings()) toProto(r, response->add_recordings());
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status StartTraining(grpc::ServerContext*, const pb::StartTrainingRequest* request,
+                             pb::StartTrainingResponse* response) override {
+    return guarded("StartTraining", [&] {
+      const TrainingSpec spec = parseTrainingSpec(request->spec_json().empty() ? "{}" : request->spec_json());
+      spec.validate();
+      const std::string spec_json = toJson(spec);
+      const std::lock_guard lock(s_.mu);  // a job queued after shutdown began would never run
+      if (s_.stopping) return shuttingDown();
+      const std::int64_t id = s_.registry->createJob("train", spec_json);
+      s_.queue.push_back(id);
+      s_.queue_cv.notify_one();
+      spdlog::info("StartTraining: job {} queued ({} ahead)", id, s_.queue.size() - 1 + (s_.current ? 1 : 0));
+      response->set_job_id(id);
+      response->set_spec_json(spec_json);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status WatchJob(grpc::ServerContext* context, const pb::WatchJobRequest* request,
+                        grpc::ServerWriter<pb::JobProgress>* writer) override {
+    return guarded("WatchJob", [&] {
+      const std::int64_t id = request->job_id();
+      std::optional<JobInfo> last;
+      std::size_t log_sent = 0;  // bytes of the job log already sent
+      for (;;) {
+        if (context->IsCancelled()) return status(grpc::StatusCode::CANCELLED, "WatchJob cancelled by the client");
+        const std::optional<JobInfo> job = s_.registry->job(id);
+        if (!job) return status(grpc::StatusCode::NOT_FOUND, "no job " + std::to_string(id));
+        const std::string log = s_.registry->jobLog(id);
+        pb::JobProgress message;
+        // Only complete lines; a line being appended is sent with the next message.
+        const auto end = log.rfind('\n');
+        if (end != std::string::npos && end + 1 > log_sent) {
+          std::string_view fresh(log.data() + log_sent, end + 1 - log_sent);
+          while (!fresh.empty()) {
+            const auto nl = fresh.find('\n');
+            message.add_log_lines(std::string(fresh.substr(0, nl)));
+            fresh.remove_prefix(nl + 1);
+          }
+          log_sent = end + 1;
+        }
+        const bool changed = !last || last->state != job->state || last->progress != job->progress ||
+                             last->stage != job->stage || last->error != job->error ||
+                             last->model_version != job->model_version || message.log_lines_size() > 0;
+        const bool final = registry::isFinal(job->state);
+        if (changed) {
+          toProto(*job, message.mutable_job());
+          message.set_is_final(final);
+          if (!writer->Write(message)) return status(grpc::StatusCode::CANCELLED, "WatchJob: the client went away");
+          last = job;
+        }
+        if (final) return grpc::Status::OK;
+        if (s_.sleepPoll()) return shuttingDown();
+      }
+    });
+  }
+
+  grpc::Status CancelJob(grpc::ServerContext* context, const pb::CancelJobRequest* request,
+                         pb::CancelJobResponse* response) override {
+    return guarded("CancelJob", [&] {
+      const std::int64_t id = request->job_id();
+      const std::optional<JobInfo> job = s_.registry->job(id);
+      if (!job) return status(grpc::StatusCode::NOT_FOUND, "no job " + std::to_string(id));
+      if (registry::isFinal(job->state)) {
+        return status(grpc::StatusCode::FAILED_PRECONDITION,
+                      "job " + std::to_string(id) + " is already " + std::string(registry::toString(job->state)));
+      }
+      const std::string reason =
+          request->reason().empty() ? "cancelled by " + actorOf("", *context) : "cancelled: " + request->reason();
+      bool finish_now = false;
+      {
+        const std::lock_guard lock(s_.mu);
+        if (const auto it = std::find(s_.queue.begin(), s_.queue.end(), id); it != s_.queue.end()) {
+          s_.queue.erase(it);
+          finish_now = true;
+        } else if (s_.current == id) {
+          s_.cancel_current = true;
+        } else {
+          finish_now = true;  // left queued or running by another process on the same registry
+        }
+      }
+      if (finish_now) {
+        s_.registry->finishJob(id, JobState::kCancelled, reason);
+      } else {
+        s_.registry->appendJobLog(id, "cancel requested (" + reason + ")");
+      }
+      spdlog::info("CancelJob: job {} {}", id, finish_now ? "cancelled" : "asked to stop");
+      if (const auto now = s_.registry->job(id)) toProto(*now, response->mutable_job());
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status ListJobs(grpc::ServerContext*, const pb::ListJobsRequest*, pb::ListJobsResponse* response) override {
+    return guarded("ListJobs", [&] {
+      for (const auto& j : s_.registry->listJobs()) toProto(j, response->add_jobs());
+      return grpc::Status::OK;
+    });
+  }
+
+ private:
+  Shared& s_;
+};
+
+class RegistryService final : public pb::Registry::Service {
+ public:
+  explicit RegistryService(Shared& shared) : s_(shared) {}
+
+  grpc::Status ListModels(grpc::ServerContext*, const pb::ListModelsRequest*,
+                          pb::ListModelsResponse* response) override {
+    return guarded("ListModels", [&] {
+      for (const auto& m : s_.registry->listModels()) toProto(m, response->add_models());
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status GetModel(grpc::ServerContext*, const pb::GetModelRequest* request,
+                        pb::GetModelResponse* response) override {
+    return guarded("GetModel", [&] {
+      const auto model = s_.registry->model(request->version());
+      if (!model) return noModel(request->version());
+      toProto(*model, response->mutable_model());
+      if (request->include_artifact()) response->set_artifact(s_.registry->modelArtifact(model->version));
+      if (request->include_report()) response->set_report_html(s_.registry->modelReport(model->version));
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status ActivateModel(grpc::ServerContext* context, const pb::ActivateModelRequest* request,
+                             pb::ActivateModelResponse* response) override {
+    return guarded("ActivateModel", [&] {
+      if (!s_.registry->model(request->version())) return noModel(request->version());
+      const auto before = s_.registry->activeModel();
+      const std::string actor = actorOf(request->actor(), *context);
+      s_.registry->activateModel(request->version(), actor, request->reason());
+      spdlog::info("ActivateModel: version {} active (was {}), by {}", request->version(),
+                   before ? std::to_string(before->version) : "none", actor);
+      if (const auto now = s_.registry->model(request->version())) toProto(*now, response->mutable_model());
+      response->set_previous_version(before ? before->version : 0);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status Rollback(grpc::ServerContext* context, const pb::RollbackRequest* request,
+                        pb::RollbackResponse* response) override {
+    return guarded("Rollback", [&] {
+      const auto before = s_.registry->activeModel();
+      const std::string actor = actorOf(request->actor(), *context);
+      const std::int64_t version = s_.registry->rollback(actor, request->reason());
+      spdlog::info("Rollback: version {} active again (was {}), by {}", version,
+                   before ? std::to_string(before->version) : "none", actor);
+      if (const auto now = s_.registry->model(version)) toProto(*now, response->mutable_model());
+      response->set_previous_version(before ? before->version : 0);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::Status WatchActiveModel(grpc::ServerContext* context, const pb::WatchActiveModelRequest* request,
+                                grpc::ServerWriter<pb::ActiveModelUpdate>* writer) override {
+    return guarded("WatchActiveModel", [&] {
+      bool sent_once = false;
+      std::int64_t sent_version = 0;  // 0 = none active
+      for (;;) {
+        if (context->IsCancelled()) {
+          return status(grpc::StatusCode::CANCELLED, "WatchActiveModel cancelled by the client");
+        }
+        const std::optional<ModelInfo> active = s_.registry->activeModel();
+        const std::int64_t version = active ? active->version : 0;
+        if (!sent_once || version != sent_version) {
+          pb::ActiveModelUpdate update;
+          update.set_has_active(active.has_value());
+          if (active) {
+            toProto(*active, update.mutable_model());
+            if (request->include_artifact()) update.set_artifact(s_.registry->modelArtifact(version));
+          }
+          if (!writer->Write(update))
+            return status(grpc::StatusCode::CANCELLED, "WatchActiveModel: the client went away");
+          sent_once = true;
+          sent_version = version;
+        }
+        if (s_.sleepPoll()) return shuttingDown();
+      }
+    });
+  }
+
+ private:
+  static grpc::Status noModel(std::int64_t version) {
+    return status(grpc::StatusCode::NOT_FOUND, "no model version " + std::to_string(version));
+  }
+  Shared& s_;
+};
+
+}  // namespace
+
+// --- TrainerServer --------------------------------------------------------------------------
+
+struct TrainerServer::Impl {
+  explicit Impl(Options options) : shared(std::move(options)), trainer_service(shared), registry_service(shared) {}
+
+  void workerLoop() {
+    for (;;) {
+      std::int64_t id = 0;
+      {
+        std::unique_lock lock(shared.mu);
+        shared.queue_cv.wait(lock, [&] { return shared.stopping || !shared.queue.empty(); });
+        if (shared.stopping) return;
+        id = shared.queue.front();
+        shared.queue.pop_front();
+        shared.current = id;
+        shared.cancel_current = false;
+      }
+      runJob(id);
+      const std::lock_guard lock(shared.mu);
+      shared.current.reset();
+    }
+  }
+
+  void runJob(std::int64_t id) {
+    Registry& reg = *shared.worker_registry;
+    RegistryJobControl control(reg, id, shared.cancel_current);
+    spdlog::info("job {}: started", id);
+    const auto t0 = Clock::now();
+    std::string failure;
+    try {
+      const std::optional<std::int64_t> version = runTrainingJob(reg, id, control);
+      const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+      if (version) {
+        spdlog::info("job {}: published model version {} after {:.1f} s", id, *version, seconds);
+      } else {
+        spdlog::info("job {}: ended without a model after {:.1f} s", id, seconds);
+      }
+    } catch (const std::exception& e) {
+      failure = e.what();
+    } catch (...) {
+      failure = "cep: training job: unknown error";
+    }
+    // runTrainingJob ends its job itself; make sure no job is left running if it did not.
+    try {
+      const auto job = reg.job(id);
+      if (job && !registry::isFinal(job->state)) {
+        const std::string reason = failure.empty() ? "cep: the training job ended without a final state" : failure;
+        spdlog::error("job {}: {}", id, reason);
+        reg.finishJob(id, shared.cancel_current ? JobState::kCancelled : JobState::kFailed, reason);
+      } else if (!failure.empty()) {
+        spdlog::error("job {}: {}", id, failure);
+      }
+    } catch (const std::exception& e) {
+      spdlog::error("job {}: could not record its end: {}", id, e.what());
+    }
+  }
+
+  Shared shared;
+  TrainerService trainer_service;
+  RegistryService registry_service;
+  std::unique_ptr<grpc::Server> server;
+  std::thread worker;
+  int port = 0;
+  bool started = false;
+
+  std::mutex done_mu;
+  std::condition_variable done_cv;
+  bool shutdown_begun = false;
+  bool done = false;
+};
+
+TrainerServer::TrainerServer(Options options) {
+  if (options.listen.empty()) throw InvalidArgument("trainer server: empty listen address");
+  if (options.poll_ms < 1)
+    throw InvalidArgument("trainer server: poll_ms must be >= 1, not " + std::to_string(options.poll_ms));
+  if (options.max_upload_bytes == 0) throw InvalidArgument("trainer server: max_upload_bytes must be > 0");
+  if (options.shutdown_grace_ms < 0) throw InvalidArgument("trainer server: shutdown_grace_ms must be >= 0");
+  impl_ = std::make_unique<Impl>(std::move(options));
+}
+
+TrainerServer::~TrainerServer() {
+  try {
+    shutdown();
+  } catch (const std::exception& e) {
+    spdlog::error("trainer server: shutdown: {}", e.what());
+  }
+}
+
+void TrainerServer::start() {
+  Impl& d = *impl_;
+  if (d.started) throw Error("trainer server: start() called twice");
+  d.started = true;
+  Shared& s = d.shared;
+  s.registry = std::make_unique<Registry>(s.options.registry);
+  s.worker_registry = std::make_unique<Registry>(s.options.registry);
+  if (const int n = s.registry->markInterruptedJobs("trainer restarted: the job's process ended before it finished");
+      n > 0) {
+    spdlog::warn("trainer server: {} job(s) of an earlier trainer marked interrupted", n);
+  }
+
+  grpc::ServerBuilder builder;
+  // Without this, gRPC sets SO_REUSEPORT and a second trainer on the same port would silently
+  // share the traffic instead of failing to start.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.AddListeningPort(s.options.listen, grpc::InsecureServerCredentials(), &d.port);
+  builder.RegisterService(&d.trainer_service);
+  builder.RegisterService(&d.registry_service);
+  d.server = builder.BuildAndStart();
+  if (!d.server || d.port == 0) {
+    d.server.reset();
+    {
+      const std::lock_guard lock(d.done_mu);
+      d.done = true;
+    }
+    throw Error("trainer server: cannot listen on '" + s.options.listen +
+                "' (address in use or not a valid host:port)");
+  }
+  d.worker = std::thread([&d] { d.workerLoop(); });
+}
+
+int TrainerServer::port() const noexcept {
+  return impl_->port;
+}
+
+std::string TrainerServer::address() const {
+  const std::string& listen = impl_->shared.options.listen;
+  const auto colon = listen.rfind(':');
+  return (colon == std::string::npos ? listen : listen.substr(0, colon)) + ":" + std::to_string(impl_->port);
+}
+
+void TrainerServer::shutdown() {
+  Impl& d = *impl_;
+  {
+    const std::lock_guard lock(d.done_mu);
+    if (d.shutdown_begun || !d.started || d.done) return;
+    d.shutdown_begun = true;
+  }
+  Shared& s = d.shared;
+  std::vector<std::int64_t> queued;
+  std::optional<std::int64_t> running;
+  {
+    const std::lock_guard lock(s.mu);
+    s.stopping = true;
+    s.cancel_current = true;  // the running job stops at its next checkpoint
+    running = s.current;
+    queued.assign(s.queue.begin(), s.queue.end());
+    s.queue.clear();
+  }
+  if (running) {
+    spdlog::info("trainer server: cancelling the running job {}", *running);
+    try {
+      s.registry->appendJobLog(*running, "trainer shutting down: job cancelled");
+    } catch (const std::exception& e) {
+      spdlog::warn("job {}: {}", *running, e.what());
+    }
+  }
+  s.stop_cv.notify_all();
+  s.queue_cv.notify_all();
+  // Streams see `stopping` within a poll period; calls still running after the grace period
+  // are cancelled by gRPC.
+  if (d.server) {
+    d.server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(s.options.shutdown_grace_ms));
+  }
+  if (d.worker.joinable()) d.worker.join();
+  for (const std::int64_t id : queued) {
+    try {
+      s.registry->finishJob(id, JobState::kInterrupted, "trainer shut down before the job started");
+    } catch (const std::exception& e) {
+      spdlog::warn("job {}: {}", id, e.what());
+    }
+  }
+  if (d.server) d.server->Wait();
+  spdlog::info("trainer server: stopped");
+  {
+    const std::lock_guard lock(d.done_mu);
+    d.done = true;
+  }
+  d.done_cv.notify_all();
+}
+
+void TrainerServer::wait() {
+  Impl& d = *impl_;
+  std::unique_lock lock(d.done_mu);
+  if (!d.started) return;
+  d.done_cv.wait(lock, [&] { return d.done; });
+}
+
+int runServe(const TrainerServer::Options& options) {
+  // Signals are taken synchronously by this thread (sigwait); every thread gRPC and the worker
+  // start inherits the blocked mask, so no handler runs inside them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  sigset_t previous;
+  pthread_sigmask(SIG_BLOCK, &signals, &previous);
+  int code = 0;
+  try {
+    TrainerServer server(options);
+    server.start();
+    spdlog::info("cep-trainer: serving cep.v1.Trainer and cep.v1.Registry on {} (registry {})", server.address(),
+                 options.registry.string());
+    std::cout << "cep-trainer: listening on " << server.address() << std::endl;
+    int signal_number = 0;
+    while (sigwait(&signals, &signal_number) != 0) {
+    }
+    spdlog::info("cep-trainer: {} received, shutting down", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    server.shutdown();
+  } catch (const std::exception& e) {
+    spdlog::error("cep-trainer serve: {}", e.what());
+    code = 1;
+  }
+  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
+  return code;
+}
+
+}  // namespace cep::trainer
