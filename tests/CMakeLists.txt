@@ -82,6 +82,7 @@ add_executable(cep_trainer_tests
   trainer/feature_ranking_test.cpp
   trainer/report_test.cpp
   trainer/training_job_test.cpp
+  trainer/replay_test.cpp
 )
 target_include_directories(cep_trainer_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_trainer_tests PRIVATE cep::trainer cep::registry cep::core GTest::gtest GTest::gtest_main
@@ -101,3 +102,16 @@ target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep
 target_compile_definitions(cep_trainer_service_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_trainer_service_tests cep-trainer)
 gtest_discover_tests(cep_trainer_service_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# End-to-end tests of the `cep-trainer` CLI (batch mode and registry administration) on real
+# files: recordings written to a temporary directory, a real SQLite registry.
+add_executable(cep_trainer_cli_tests
+  support/test_data.cpp
+  trainer/trainer_cli_test.cpp
+)
+target_include_directories(cep_trainer_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_trainer_cli_tests PRIVATE cep::registry cep::core GTest::gtest GTest::gtest_main
+  nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_trainer_cli_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_trainer_cli_tests cep-trainer)
+gtest_discover_tests(cep_trainer_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -8,6 +8,7 @@ add_library(cep_trainer STATIC
   src/feature_ranking.cpp
   src/report.cpp
   src/training_job.cpp
+  src/replay.cpp
 )
 add_library(cep::trainer ALIAS cep_trainer)
 target_include_directories(cep_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
@@ -14,9 +15,13 @@
 #include <sstream>
 
 #include "cep/core/error.hpp"
+#include "cep/core/contact_event_pipeline.hpp"
+#include "cep/core/evaluation.hpp"
+#include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
 #include "cep/trainer/labelling.hpp"
+#include "cep/trainer/replay.hpp"
 
 namespace cep::trainer::cli {
 namespace {
@@ -279,6 +284,119 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
   out << "wrote " << n << " detected segments of " << files.size() << " recordings to " << o.out.string()
       << "\ncorrect the label column (none drops a false detection), then train with --segments " << o.out.string()
       << '\n';
+  return 0;
+}
+
+int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
+  registry::Registry reg(o.registry);
+  std::int64_t version = o.version;
+  if (version == 0) {
+    const auto active = reg.activeModel();
+    if (!active) throw Error("no active model in " + o.registry.string() + "; name a version");
+    version = active->version;
+  }
+  const auto info = reg.model(version);
+  if (!info) throw registry::RegistryError("no model version " + std::to_string(version) + " in " + o.registry.string());
+  auto model = std::make_shared<const PipelineModel>(parseArtifact(reg.modelArtifact(version), "model " + std::to_string(version)));
+
+  // Recordings (and the references DBM needs), from a directory or the registry.
+  std::vector<std::string> names;
+  std::map<std::string, Recording> pool;  // every loaded recording by name
+  if (o.recordings) {
+    const auto splits = manifestSplits(*o.recordings);
+    for (const auto& f : csvFiles(*o.recordings)) {
+      const std::string name = f.stem().string();
+      pool.emplace(name, readRecordingCsv(f));
+      const auto it = splits.find(f.filename().string());
+      if (o.split.empty() || (it != splits.end() && it->second == o.split)) names.push_back(name);
+    }
+  } else {
+    for (const auto& r : reg.listRecordings()) {
+      if (!o.split.empty() && r.split != o.split) continue;
+      names.push_back(r.name);
+      pool.emplace(r.name, reg.loadRecording(r.id));
+    }
+    for (const auto& name : std::vector<std::string>(names)) {
+      const auto ref = pool.at(name).meta("reference");
+      if (!ref || ref->empty() || pool.count(*ref) != 0) continue;
+      if (const auto r = reg.recordingByName(*ref)) pool.emplace(*ref, reg.loadRecording(r->id));
+    }
+  }
+  if (names.empty()) throw Error("no recordings to evaluate (split \"" + o.split + "\")");
+  std::vector<LabellingInput> inputs;
+  for (const auto& name : names) {
+    const Recording& r = pool.at(name);
+    // Free-air runs without ground truth are skipped by the replay; with it they count false stops.
+    LabellingInput in{name, &r, nullptr};
+    if (const auto ref = r.meta("reference"); ref && pool.count(*ref) != 0) in.reference = &pool.at(*ref);
+    if (model->artifact().method != DetectionMethod::kTbm && in.reference == nullptr) {
+      if (r.meta("kind").value_or("") == "free_air") in.reference = &r;  // a reference run against itself
+      else if (r.meta("kind").value_or("") == "task_contact") continue;  // not a DBM class, and no task reference
+    }
+    inputs.push_back(in);
+  }
+  const auto results = replayRecordings(model, inputs);
+  Evaluation all;
+  for (const auto& r : results) all.merge(r.evaluation);
+
+  out << "model v" << version << " (" << info->method << ") on " << results.size() << " recordings"
+      << (o.split.empty() ? "" : " of split " + o.split) << ", replayed frame by frame:\n";
+  out << "  instance accuracy " << percent(all.instanceAccuracy()) << " over " << all.labelled_samples
+      << " labelled samples\n";
+  out << "  " << std::left << std::setw(17) << "truth \\ verdict";
+  for (ContactClass c : kAllContactClasses) out << std::right << std::setw(17) << toString(c);
+  out << '\n';
+  for (ContactClass t : kAllContactClasses) {
+    out << "  " << std::left << std::setw(17) << toString(t);
+    for (ContactClass v : kAllContactClasses) out << std::right << std::setw(17) << all.confusion[toId(t)][toId(v)];
+    out << '\n';
+  }
+  json j = {{"model_version", version}, {"method", info->method}, {"recordings", results.size()},
+            {"instance_accuracy", all.instanceAccuracy()}, {"false_stops", all.false_stops},
+            {"missed_collisions", all.missed_collisions}, {"events", json::object()}};
+  out << "  strict event accuracy:";
+  std::size_t tc_ok = 0, tc_n = 0;
+  for (ContactClass c : kAllContactClasses) {
+    std::size_t ok = 0, n = 0;
+    std::vector<double> latency;
+    for (const auto& e : all.events) {
+      if (e.truth != c) continue;
+      ++n;
+      ok += e.correct ? 1 : 0;
+      if (e.latency_s) latency.push_back(*e.latency_s);
+    }
+    if (n == 0) continue;
+    if (c == ContactClass::kTaskContact || c == ContactClass::kControlContact) {
+      tc_ok += ok;
+      tc_n += n;
+    }
+    std::sort(latency.begin(), latency.end());
+    const double median = latency.empty() ? 0.0 : latency[latency.size() / 2];
+    out << ' ' << toString(c) << ' ' << ok << '/' << n;
+    j["events"][std::string(toString(c))] = {{"correct", ok}, {"total", n}, {"median_latency_s", latency.empty() ? json(nullptr) : json(median)}};
+  }
+  out << "; all " << percent(all.eventAccuracy()) << '\n';
+  if (tc_n != 0) {
+    out << "  task and control events: " << tc_ok << '/' << tc_n << " = " << percent(static_cast<double>(tc_ok) / static_cast<double>(tc_n)) << '\n';
+    j["task_control_event_accuracy"] = static_cast<double>(tc_ok) / static_cast<double>(tc_n);
+  }
+  out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
+  out << "  median latency (onset > 1 N to first correct verdict / stop):";
+  for (const auto& [name, e] : j["events"].items()) {
+    if (!e["median_latency_s"].is_null()) out << ' ' << name << ' ' << std::lround(e["median_latency_s"].get<double>() * 1000) << " ms";
+  }
+  out << "\n\n";
+  for (const auto& r : results) {
+    std::size_t ok = 0;
+    for (const auto& e : r.evaluation.events) ok += e.correct ? 1 : 0;
+    out << "  " << std::left << std::setw(28) << r.name << " instances " << std::setw(9) << percent(r.evaluation.instanceAccuracy(), 1)
+        << " events " << ok << '/' << r.evaluation.events.size() << "  false stops " << r.evaluation.false_stops << '\n';
+  }
+  if (o.json_out) {
+    std::ofstream f(*o.json_out);
+    f << j.dump(2) << '\n';
+    if (!f) throw Error("cannot write " + o.json_out->string());
+  }
   return 0;
 }
 

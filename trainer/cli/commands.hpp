@@ -40,6 +40,16 @@ struct SegmentsOptions {
 };
 int runSegments(const SegmentsOptions& o, std::ostream& out);
 
+/// `evaluate`: replay held-out recordings through a registry model (SPEC §7 metrics).
+struct EvaluateOptions {
+  std::filesystem::path registry = "var/cep.db";
+  std::int64_t version = 0;                        ///< 0 = the active model
+  std::string split = "test";                      ///< "" = all
+  std::optional<std::filesystem::path> recordings; ///< a directory instead of the registry's recordings
+  std::optional<std::filesystem::path> json_out;   ///< write the figures as JSON here
+};
+int runEvaluate(const EvaluateOptions& o, std::ostream& out);
+
 /// Registry administration.
 int runListModels(const std::filesystem::path& registry, std::ostream& out);
 int runListRecordings(const std::filesystem::path& registry, std::ostream& out);

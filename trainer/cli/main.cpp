@@ -84,6 +84,14 @@ int main(int argc, char** argv) {
   exp->add_option("version", version, "Model version")->required();
   exp->add_option("--out", export_out, "Artifact file (.cepmodel)")->required();
   exp->add_option("--report", report_out, "HTML report file");
+  EvaluateOptions eo;
+  std::string eval_recordings, eval_json;
+  auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
+  evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
+  evaluate->add_option("--split", eo.split, "Registry recordings to replay: test, train or all")->capture_default_str();
+  evaluate->add_option("--recordings", eval_recordings, "Replay this directory instead (manifest.json gives the split)")
+      ->check(CLI::ExistingDirectory);
+  evaluate->add_option("--json", eval_json, "Also write the figures as JSON here");
   std::string reason;
   auto* activate = app.add_subcommand("activate", "Make a model the active one (audited)");
   activate->add_option("version", version, "Model version")->required();
@@ -149,6 +157,13 @@ int main(int argc, char** argv) {
     if (*exp) {
       return runExport(registry, version, export_out,
                        report_out ? std::optional<std::filesystem::path>(*report_out) : std::nullopt, std::cout);
+    }
+    if (*evaluate) {
+      eo.registry = registry;
+      if (eo.split == "all") eo.split = "";
+      if (!eval_recordings.empty()) eo.recordings = eval_recordings;
+      if (!eval_json.empty()) eo.json_out = eval_json;
+      return runEvaluate(eo, std::cout);
     }
     if (*activate) return runActivate(registry, version, reason.empty() ? "cep-trainer activate" : reason, std::cout);
     if (*rollback) return runRollback(registry, reason.empty() ? "cep-trainer rollback" : reason, std::cout);

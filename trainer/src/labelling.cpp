@@ -10,40 +10,10 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/number_format.hpp"
+#include "parallel.hpp"
 
 namespace cep::trainer {
 namespace {
-
-unsigned workerCount(unsigned requested, std::size_t jobs) {
-  unsigned n = requested != 0 ? requested : std::max(1u, std::thread::hardware_concurrency());
-  return static_cast<unsigned>(std::min<std::size_t>(n, std::max<std::size_t>(jobs, 1)));
-}
-
-/// Runs body(i) for i in [0, count) on `threads` workers; rethrows the first exception.
-template <typename Body>
-void parallelFor(std::size_t count, unsigned threads, Body&& body) {
-  std::atomic<std::size_t> next{0};
-  std::exception_ptr error;
-  std::mutex error_mutex;
-  auto worker = [&] {
-    for (;;) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= count) return;
-      try {
-        body(i);
-      } catch (...) {
-        std::lock_guard lock(error_mutex);
-        if (!error) error = std::current_exception();
-        next.store(count);
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
-}
 
 bool isFreeAir(const Recording& r) { return r.meta("kind").value_or("") == "free_air"; }
 

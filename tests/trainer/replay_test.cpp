@@ -1,0 +1,105 @@
+#include "cep/trainer/replay.hpp"
+
+#include <gtest/gtest.h>
+
+#include "cep/core/error.hpp"
+#include "cep/trainer/training_job.hpp"
+#include "trainer/trainer_test_data.hpp"
+
+namespace cep::trainer {
+namespace {
+
+class NullControl final : public JobControl {
+ public:
+  void progress(double, const std::string&) override {}
+  void log(const std::string&) override {}
+  bool cancelled() const override { return false; }
+};
+
+struct Trained {
+  std::vector<test::NamedRecording> recs = test::trainerCollection(3);
+  std::vector<LabellingInput> inputs;
+  std::shared_ptr<const PipelineModel> model;
+
+  explicit Trained(DetectionMethod method) {
+    std::vector<TrainingRecording> in;
+    for (auto& r : recs) in.push_back({0, r.name, &r.recording});
+    TrainingSpec s;
+    s.method = method;
+    s.features.window = 40;
+    s.features.lag = 5;
+    s.stride = 6;
+    s.merge_gap = 10;
+    s.folds = 3;
+    s.log2_c = {3};
+    s.log2_gamma = {-5};
+    s.split = "";
+    NullControl control;
+    model = std::make_shared<const PipelineModel>(train(s, in, control).artifact);
+    for (auto& r : recs) inputs.push_back({r.name, &r.recording, nullptr});
+    for (auto& i : inputs) {
+      for (auto& r : recs) {
+        if (i.recording->meta("reference") == r.name) i.reference = &r.recording;
+      }
+    }
+  }
+};
+
+TEST(Replay, MatchesAFrameByFrameRunOfThePipeline) {
+  Trained t(DetectionMethod::kTbm);
+  const auto results = replayRecordings(t.model, t.inputs);
+  // The free-air runs have no ground-truth columns and are skipped: 3 tasks x 3 contact recordings.
+  ASSERT_EQ(results.size(), 9u);
+  // Independent replay of one recording with the same open-loop resume rule.
+  const LabellingInput& in = t.inputs[3];
+  ASSERT_EQ(results[2].name, in.name);
+  ContactEventPipeline p(t.model, in.recording->channels);
+  std::vector<ContactClass> verdicts;
+  std::vector<Reaction> reactions;
+  const auto& ev = in.recording->events;
+  for (std::size_t i = 0; i < in.recording->frames.size(); ++i) {
+    const auto& s = p.process(in.recording->frames[i]);
+    verdicts.push_back(s.verdict);
+    reactions.push_back(s.command.reaction);
+    if (i + 1 < ev.size() && ev[i] != 0 && ev[i + 1] == 0) p.resumeReactions();
+  }
+  const Evaluation expected = evaluate(*in.recording, verdicts, reactions);
+  EXPECT_EQ(results[2].evaluation.confusion, expected.confusion);
+  EXPECT_EQ(results[2].evaluation.false_stops, expected.false_stops);
+  ASSERT_EQ(results[2].evaluation.events.size(), expected.events.size());
+  for (std::size_t e = 0; e < expected.events.size(); ++e) {
+    EXPECT_EQ(results[2].evaluation.events[e].correct, expected.events[e].correct);
+  }
+  // The synthetic collisions are easy: every one gets a stop.
+  Evaluation all;
+  for (const auto& r : results) all.merge(r.evaluation);
+  EXPECT_EQ(all.missed_collisions, 0u);
+  EXPECT_GT(all.instanceAccuracy(), 0.5);
+}
+
+TEST(Replay, DbmNeedsEachRecordingsReference) {
+  Trained t(DetectionMethod::kDbm);
+  EXPECT_NO_THROW(replayRecordings(t.model, t.inputs));
+  t.inputs[2].reference = nullptr;
+  try {
+    replayRecordings(t.model, t.inputs);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find(t.inputs[2].name), std::string::npos) << e.what();
+  }
+}
+
+TEST(Replay, SkipsRecordingsWithoutGroundTruth) {
+  Trained t(DetectionMethod::kTbm);
+  Recording bare = t.recs[1].recording;
+  bare.labels.clear();
+  bare.events.clear();
+  bare.contact_force.clear();
+  const std::vector<LabellingInput> in{{"bare", &bare, nullptr}, t.inputs[1]};
+  const auto results = replayRecordings(t.model, in);
+  ASSERT_EQ(results.size(), 1u);
+  EXPECT_EQ(results[0].name, t.inputs[1].name);
+}
+
+}  // namespace
+}  // namespace cep::trainer

@@ -1,0 +1,41 @@
+#pragma once
+/// @file
+/// Held-out evaluation of a model (SPEC §7): recordings replayed frame by frame through the
+/// run-time ContactEventPipeline, exactly as a robot stream would feed it, and scored against
+/// their ground truth (instance and strict event accuracy, latency, false stops, missed
+/// collisions).
+
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "cep/core/contact_event_pipeline.hpp"
+#include "cep/core/evaluation.hpp"
+#include "cep/core/reaction_policy.hpp"
+#include "cep/trainer/labelling.hpp"
+
+namespace cep::trainer {
+
+/// One replayed recording.
+struct ReplayResult {
+  std::string name;
+  Evaluation evaluation;
+};
+
+struct ReplayOptions {
+  ReactionPolicyConfig policy;         ///< reactions to score stops against
+  /// Open loop: the recordings do not react, so after each recorded event the reaction policy
+  /// is re-armed (an operator's resume), letting every event be scored on its own.
+  bool resume_after_events = true;
+  unsigned threads = 0;                ///< recordings replayed in parallel (0 = all cores)
+};
+
+/// Replays every input that has ground truth (inputs without label/event columns are skipped)
+/// through its own pipeline; DBM and HYBRID models need each input's reference. Results are
+/// in input order. Throws InvalidArgument naming the recording for a missing channel or
+/// reference.
+std::vector<ReplayResult> replayRecordings(std::shared_ptr<const PipelineModel> model,
+                                           std::span<const LabellingInput> inputs, const ReplayOptions& options = {});
+
+}  // namespace cep::trainer
