@@ -198,6 +198,12 @@ TEST(Labelling, ReviewedSegmentsReplaceDetectorAndGroundTruth) {
   }
   EXPECT_GT(none, 0u);
   EXPECT_GT(collision, 0u);
+  EXPECT_TRUE(reviewed.warnings.empty());
+  // A segment naming no input is reported, not silently dropped.
+  f.config.reviewed = {{"task_0_contrl", ev[0], ContactClass::kNone}};
+  const Labelling typo = labelRecordings(f.inputs, f.config);
+  ASSERT_EQ(typo.warnings.size(), 1u);
+  EXPECT_NE(typo.warnings[0].find("'task_0_contrl'"), std::string::npos);
   // A segment outside the recording is an error naming it.
   f.config.reviewed = {{"task_0_control", {0, 999999}, ContactClass::kNone}};
   EXPECT_THROW(labelRecordings(f.inputs, f.config), InvalidArgument);

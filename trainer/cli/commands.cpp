@@ -11,6 +11,7 @@
 #include <iostream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -63,6 +64,15 @@ std::map<std::string, std::string> manifestSplits(const std::filesystem::path& d
     }
   }
   return out;
+}
+
+/// Opens a registry that must already exist (commands that only read or administer it should
+/// not create an empty database at a mistyped path).
+registry::Registry openExisting(const std::filesystem::path& path) {
+  if (!std::filesystem::exists(path)) {
+    throw Error("registry " + path.string() + " does not exist (import recordings or train first, or check --registry)");
+  }
+  return registry::Registry(path);
 }
 
 std::string percent(double v, int digits = 2) {
@@ -197,17 +207,18 @@ int runImport(const ImportOptions& o, std::ostream& out) {
     }
   }
   // Free-air runs named as references become their task's reference (DBM).
-  std::size_t references = 0;
+  std::set<std::string> tasks;
   for (const auto& r : reg.listRecordings()) {
     if (r.reference.empty()) continue;
     const auto ref = reg.recordingByName(r.reference);
-    if (ref && ref->kind == "free_air" && !r.task.empty()) {
+    if (ref && ref->kind == "free_air" && !r.task.empty() && reg.taskReference(r.task) != ref->id) {
       reg.setTaskReference(r.task, ref->id);
-      ++references;
+      tasks.insert(r.task);
     }
   }
+  const std::size_t references = tasks.size();
   out << "imported " << added << " recordings into " << o.registry.string() << " (" << duplicates
-      << " already there, " << rejected << " rejected); " << references << " task references set\n";
+      << " already there, " << rejected << " rejected); " << references << " task references set or changed\n";
   return rejected == 0 ? 0 : 1;
 }
 
@@ -288,7 +299,7 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
 }
 
 int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
-  registry::Registry reg(o.registry);
+  registry::Registry reg = openExisting(o.registry);
   std::int64_t version = o.version;
   if (version == 0) {
     const auto active = reg.activeModel();
@@ -392,6 +403,21 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     out << "  " << std::left << std::setw(28) << r.name << " instances " << std::setw(9) << percent(r.evaluation.instanceAccuracy(), 1)
         << " events " << ok << '/' << r.evaluation.events.size() << "  false stops " << r.evaluation.false_stops << '\n';
   }
+  if (o.dump_dir) {
+    std::filesystem::create_directories(*o.dump_dir);
+    for (const auto& r : results) {
+      const Recording& rec = pool.at(r.name);
+      const std::filesystem::path path = *o.dump_dir / (r.name + ".csv");
+      std::ofstream f(path);
+      f << "t,detected,verdict,reaction,label,event\n";
+      for (std::size_t i = 0; i < r.verdicts.size(); ++i) {
+        f << rec.frames[i].t << ',' << (r.detected[i] ? 1 : 0) << ',' << toString(r.verdicts[i]) << ','
+          << toString(r.reactions[i]) << ',' << (i < rec.labels.size() && rec.labels[i] ? toString(*rec.labels[i]) : std::string_view()) << ','
+          << (i < rec.events.size() ? rec.events[i] : 0) << '\n';
+      }
+      if (!f) throw Error("cannot write " + path.string());
+    }
+  }
   if (o.json_out) {
     std::ofstream f(*o.json_out);
     f << j.dump(2) << '\n';
@@ -401,7 +427,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
 }
 
 int runListModels(const std::filesystem::path& registry, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   out << std::left << std::setw(8) << "version" << std::setw(8) << "method" << std::setw(9) << "status" << std::setw(26)
       << "created" << std::setw(12) << "random CV" << std::setw(12) << "grouped CV" << "parent\n";
   for (const auto& m : reg.listModels()) {
@@ -418,7 +444,7 @@ int runListModels(const std::filesystem::path& registry, std::ostream& out) {
 }
 
 int runListRecordings(const std::filesystem::path& registry, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   out << std::left << std::setw(6) << "id" << std::setw(26) << "name" << std::setw(17) << "kind" << std::setw(7) << "split"
       << std::setw(9) << "samples" << std::setw(9) << "contacts" << "sha256\n";
   for (const auto& r : reg.listRecordings()) {
@@ -430,7 +456,7 @@ int runListRecordings(const std::filesystem::path& registry, std::ostream& out) 
 }
 
 int runListJobs(const std::filesystem::path& registry, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   for (const auto& j : reg.listJobs()) {
     out << "job " << j.id << " " << j.kind << " " << registry::toString(j.state) << " " << percent(j.progress, 0) << " "
         << j.stage << (j.model_version ? " -> model " + std::to_string(*j.model_version) : "")
@@ -440,7 +466,7 @@ int runListJobs(const std::filesystem::path& registry, std::ostream& out) {
 }
 
 int runShowModel(const std::filesystem::path& registry, std::int64_t version, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   const auto m = reg.model(version);
   if (!m) throw registry::RegistryError("no model version " + std::to_string(version) + " in " + registry.string());
   printModelSummary(*m, out);
@@ -451,7 +477,12 @@ int runShowModel(const std::filesystem::path& registry, std::int64_t version, st
 
 int runExport(const std::filesystem::path& registry, std::int64_t version, const std::filesystem::path& artifact,
               const std::optional<std::filesystem::path>& report, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
+  if (version == 0) {
+    const auto active = reg.activeModel();
+    if (!active) throw registry::RegistryError("no active model in " + registry.string() + "; name a version");
+    version = active->version;
+  }
   const std::string bytes = reg.modelArtifact(version);
   saveArtifact(parseArtifact(bytes, "model " + std::to_string(version)), artifact);
   out << "wrote model " << version << " to " << artifact.string() << '\n';
@@ -466,21 +497,21 @@ int runExport(const std::filesystem::path& registry, std::int64_t version, const
 
 int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason,
                 std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   reg.activateModel(version, "cli", reason);
   out << "model " << version << " is active\n";
   return 0;
 }
 
 int runRollback(const std::filesystem::path& registry, const std::string& reason, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   const std::int64_t v = reg.rollback("cli", reason);
   out << "rolled back: model " << v << " is active\n";
   return 0;
 }
 
 int runAudit(const std::filesystem::path& registry, std::ostream& out) {
-  registry::Registry reg(registry);
+  registry::Registry reg = openExisting(registry);
   for (const auto& a : reg.auditLog()) {
     out << a.at << "  " << a.action << "  " << (a.from_version ? std::to_string(*a.from_version) : "-") << " -> "
         << a.to_version << "  by " << a.actor << (a.reason.empty() ? "" : ": " + a.reason) << '\n';

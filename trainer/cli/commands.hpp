@@ -47,6 +47,8 @@ struct EvaluateOptions {
   std::string split = "test";                      ///< "" = all
   std::optional<std::filesystem::path> recordings; ///< a directory instead of the registry's recordings
   std::optional<std::filesystem::path> json_out;   ///< write the figures as JSON here
+  /// Write one CSV per replayed recording here: t,detected,verdict,reaction,label,event.
+  std::optional<std::filesystem::path> dump_dir;
 };
 int runEvaluate(const EvaluateOptions& o, std::ostream& out);
 

@@ -81,17 +81,19 @@ int main(int argc, char** argv) {
   std::string export_out;
   std::optional<std::string> report_out;
   auto* exp = app.add_subcommand("export", "Write a model's artifact (and report) to files");
-  exp->add_option("version", version, "Model version")->required();
+  exp->add_option("version", version, "Model version (0 = the active model)")->required();
   exp->add_option("--out", export_out, "Artifact file (.cepmodel)")->required();
   exp->add_option("--report", report_out, "HTML report file");
   EvaluateOptions eo;
-  std::string eval_recordings, eval_json;
+  std::string eval_recordings, eval_json, eval_dump;
   auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
   evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
   evaluate->add_option("--split", eo.split, "Registry recordings to replay: test, train or all")->capture_default_str();
   evaluate->add_option("--recordings", eval_recordings, "Replay this directory instead (manifest.json gives the split)")
       ->check(CLI::ExistingDirectory);
   evaluate->add_option("--json", eval_json, "Also write the figures as JSON here");
+  evaluate->add_option("--dump", eval_dump,
+                       "Write per-frame CSVs (t,detected,verdict,reaction,label,event) per recording into this directory");
   std::string reason;
   auto* activate = app.add_subcommand("activate", "Make a model the active one (audited)");
   activate->add_option("version", version, "Model version")->required();
@@ -163,6 +165,7 @@ int main(int argc, char** argv) {
       if (eo.split == "all") eo.split = "";
       if (!eval_recordings.empty()) eo.recordings = eval_recordings;
       if (!eval_json.empty()) eo.json_out = eval_json;
+      if (!eval_dump.empty()) eo.dump_dir = eval_dump;
       return runEvaluate(eo, std::cout);
     }
     if (*activate) return runActivate(registry, version, reason.empty() ? "cep-trainer activate" : reason, std::cout);

@@ -5,6 +5,7 @@
 #include <charconv>
 #include <exception>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -80,6 +81,16 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
 
   Labelling out;
   out.recordings.resize(inputs.size());
+  std::set<std::string> unknown;
+  for (const auto& seg : config.reviewed) {
+    if (std::none_of(inputs.begin(), inputs.end(), [&](const LabellingInput& in) { return in.name == seg.recording; })) {
+      unknown.insert(seg.recording);
+    }
+  }
+  for (const auto& name : unknown) {
+    out.warnings.push_back("reviewed segments name recording '" + name +
+                           "', which is not among the recordings being labelled; its segments are ignored");
+  }
   const bool dbm = config.method == DetectionMethod::kDbm;
   const unsigned threads = workerCount(config.threads, inputs.size());
   ChangepointOptions cp_options;

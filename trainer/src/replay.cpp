@@ -18,12 +18,15 @@ ReplayResult replayOne(const std::shared_ptr<const PipelineModel>& model, const 
     reference = std::shared_ptr<const Recording>(in.reference, [](const Recording*) {});  // borrowed
   }
   ContactEventPipeline pipeline(model, r.channels, options.policy, reference);
+  std::vector<bool> detected;
   std::vector<ContactClass> verdicts;
   std::vector<Reaction> reactions;
+  detected.reserve(r.frames.size());
   verdicts.reserve(r.frames.size());
   reactions.reserve(r.frames.size());
   for (std::size_t i = 0; i < r.frames.size(); ++i) {
     const PipelineStep& s = pipeline.process(r.frames[i]);
+    detected.push_back(s.detected);
     verdicts.push_back(s.verdict);
     reactions.push_back(s.command.reaction);
     if (options.resume_after_events && !r.events.empty() && i + 1 < r.frames.size() && r.events[i] != 0 &&
@@ -31,7 +34,8 @@ ReplayResult replayOne(const std::shared_ptr<const PipelineModel>& model, const 
       pipeline.resumeReactions();
     }
   }
-  return {in.name, evaluate(r, verdicts, reactions)};
+  Evaluation e = evaluate(r, verdicts, reactions);
+  return {in.name, std::move(e), std::move(detected), std::move(verdicts), std::move(reactions)};
 }
 
 }  // namespace

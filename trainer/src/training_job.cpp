@@ -306,7 +306,7 @@ void TrainingSpec::validate() const {
     if (!std::isfinite(v) || std::abs(v) > 30) throw InvalidArgument("training spec: log2_gamma values must be in [-30, 30]");
   }
   if (split != "" && split != "train" && split != "test") {
-    throw InvalidArgument("training spec: split must be \"train\", \"test\" or \"\", got \"" + split + "\"");
+    throw InvalidArgument("training spec: split must be \"train\", \"test\" or \"\" (all), got \"" + split + "\"");
   }
   if (auto_activate_margin && !std::isfinite(*auto_activate_margin)) {
     throw InvalidArgument("training spec: auto_activate_margin must be finite");
@@ -364,7 +364,7 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.full_grid_both = v.get<bool>();
     } else if (key == "split") {
       if (!v.is_string()) specError(path, "expected a string");
-      s.split = v.get<std::string>();
+      s.split = v.get<std::string>() == "all" ? "" : v.get<std::string>();
     } else if (key == "recording_ids") {
       if (!v.is_array()) specError(path, "expected an array of recording ids");
       for (std::size_t i = 0; i < v.size(); ++i) {
@@ -449,6 +449,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
     }
     labelling.tbm = ThresholdDetector::fit(free_air, spec.tbm_k);
   }
+  for (const auto& w : labelling.warnings) control.log("warning: " + w);
   out.seconds_labelling = secondsSince(t0);
   phases.checkCancelled();
   const TrainingSet& set = labelling.set;

@@ -77,6 +77,7 @@ struct Labelling {
   std::optional<ThresholdDetector> tbm;
   std::optional<DistanceDetector> dbm;
   std::vector<LabelledRecording> recordings;    ///< one per input, same order
+  std::vector<std::string> warnings;            ///< e.g. reviewed segments naming no input
 };
 
 /// Called after each recording with (done, total).

@@ -21,6 +21,10 @@ namespace cep::trainer {
 struct ReplayResult {
   std::string name;
   Evaluation evaluation;
+  /// Per frame, in recording order (for per-frame analyses such as `cep-trainer evaluate --dump`).
+  std::vector<bool> detected;
+  std::vector<ContactClass> verdicts;
+  std::vector<Reaction> reactions;
 };
 
 struct ReplayOptions {
