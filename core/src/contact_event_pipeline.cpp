@@ -51,6 +51,7 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
       workspace_(model_->classifier().makeWorkspace()),
       policy_(policy) {
   const ModelArtifact& a = model_->artifact();
+  hold_ = a.merge_gap > 1 ? a.merge_gap - 1 : 0;
   if (!stream.covers(a.channels)) {
     throw InvalidArgument("pipeline: the stream lacks channels the model needs: " + stream.missing(a.channels));
   }
@@ -76,6 +77,8 @@ void ContactEventPipeline::reset() noexcept {
   policy_.reset();
   step_ = PipelineStep{};
   started_ = false;
+  tbm_since_ = kNever;
+  dbm_since_ = kNever;
 }
 
 const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
@@ -111,6 +114,14 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
     dbm_flag = s.distance > a.dbm->threshold();
   }
 
+  // Online hold (see the class comment): a flag stays on for hold_ frames after the last one.
+  const auto held = [this](bool flag, std::size_t& since) {
+    if (flag) since = 0;
+    else if (since != kNever) since = since >= hold_ ? kNever : since + 1;
+    return since != kNever;
+  };
+  tbm_flag = held(tbm_flag, tbm_since_);
+  dbm_flag = held(dbm_flag, dbm_since_);
   s.detected = tbm_flag || dbm_flag;
   s.verdict = ContactClass::kNone;
   const bool run_classifier = a.method == DetectionMethod::kHybrid ? dbm_flag : s.detected;

@@ -1,15 +1,21 @@
 #include "cep/registry/registry.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <limits>
 #include <mutex>
 #include <set>
 #include <sstream>
 #include <system_error>
+#include <vector>
+
+#include <signal.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -107,6 +113,11 @@ CREATE TABLE audit_log (
   reason       TEXT    NOT NULL
 );
 )sql"},
+    // Job ownership: "<hostname>:<pid>" of the process that runs a job ("" for jobs created
+    // before v2), so markInterruptedJobs() only ends jobs whose process is gone.
+    {2, R"sql(
+ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';
+)sql"},
 };
 
 static_assert(std::size(kMigrations) > 0);
@@ -167,7 +178,7 @@ RecordingInfo readRecording(const Statement& st) {
 }
 
 constexpr const char* kJobColumns =
-    "id, kind, spec_json, state, progress, stage, error, created_at, started_at, finished_at, model_version";
+    "id, kind, spec_json, state, progress, stage, error, created_at, started_at, finished_at, model_version, owner";
 
 JobInfo readJob(const Statement& st) {
   JobInfo j;
@@ -185,7 +196,42 @@ JobInfo readJob(const Statement& st) {
   j.started_at = st.columnText(8);
   j.finished_at = st.columnText(9);
   j.model_version = st.columnOptionalInt64(10);
+  j.owner = st.columnText(11);
   return j;
+}
+
+std::string hostName() {
+  char buf[256] = {};
+  if (gethostname(buf, sizeof buf - 1) != 0) return "unknown";
+  buf[sizeof buf - 1] = '\0';
+  return buf;
+}
+
+/// True if `owner` ("<host>:<pid>") certainly names a process that no longer exists: "" (legacy),
+/// or this host and kill(pid, 0) fails with ESRCH. Anything else (live, other host, a pid we
+/// may not signal, an unparsable owner) counts as alive.
+bool ownerIsDead(const std::string& owner, const std::string& this_host) {
+  if (owner.empty()) return true;
+  const auto colon = owner.rfind(':');
+  if (colon == std::string::npos) return false;
+  if (owner.compare(0, colon, this_host) != 0 || colon != this_host.size()) return false;
+  long long pid = 0;
+  const char* begin = owner.data() + colon + 1;
+  const char* end = owner.data() + owner.size();
+  auto [ptr, ec] = std::from_chars(begin, end, pid);
+  if (ec != std::errc() || ptr != end || begin == end || pid <= 0 ||
+      pid > static_cast<long long>(std::numeric_limits<pid_t>::max())) {
+    return false;
+  }
+  return kill(static_cast<pid_t>(pid), 0) == -1 && errno == ESRCH;
+}
+
+void checkFinishState(std::int64_t id, JobState final_state, const char* function) {
+  if (final_state != JobState::kFailed && final_state != JobState::kCancelled &&
+      final_state != JobState::kInterrupted) {
+    throw InvalidArgument("registry: job " + std::to_string(id) + ": " + function + " cannot set state " +
+                          std::string(toString(final_state)));
+  }
 }
 
 constexpr const char* kModelColumns =
@@ -259,6 +305,10 @@ std::optional<JobState> parseJobState(std::string_view s) noexcept {
 
 bool isFinal(JobState s) noexcept {
   return s != JobState::kQueued && s != JobState::kRunning;
+}
+
+std::string currentProcessOwner() {
+  return hostName() + ":" + std::to_string(static_cast<long long>(getpid()));
 }
 
 std::string_view toString(ModelStatus s) noexcept {
@@ -371,6 +421,22 @@ struct Registry::Impl {
     return *j;
   }
 
+  /// Ends job `id` (queued or running) as `final_state`; false if it is already final.
+  /// The caller holds the mutex; runs its own transaction.
+  bool finishIfActive(std::int64_t id, JobState final_state, const std::string& reason, bool strict) {
+    Transaction tx(db);
+    const JobInfo j = requireJob(id);
+    if (isFinal(j.state)) {
+      if (!strict) return false;
+      throw RegistryError("registry: job " + std::to_string(id) + " cannot become " +
+                          std::string(toString(final_state)) + ": it is already " + std::string(toString(j.state)));
+    }
+    Statement st(db, "UPDATE jobs SET state = ?, error = ?, finished_at = ? WHERE id = ?");
+    st.bind(1, toString(final_state)).bind(2, reason).bind(3, nowUtc()).bind(4, id).run();
+    tx.commit();
+    return true;
+  }
+
   void fillTrainingRecordings(ModelInfo& m) {
     Statement st(db, "SELECT recording_id, sha256 FROM model_recordings WHERE model_version = ? ORDER BY recording_id");
     st.bind(1, m.version);
@@ -460,11 +526,14 @@ ImportResult Registry::importRecording(std::string_view csv, const std::string& 
   if (split != "" && split != "train" && split != "test") {
     throw InvalidArgument("registry: import " + name + ": split '" + split + "' is not '', 'train' or 'test'");
   }
+  // The hash and the parse (the slow parts) run without the object's mutex, so a large import
+  // does not block other calls on a shared Registry.
   const std::string sha = sha256Hex(csv);
-  std::lock_guard lock(impl_->mutex);
-  if (auto existing = impl_->recordingWhere("sha256 = ?", sha)) return {*existing, true};
-
-  // Parse before taking the write lock: validation is the slow part.
+  {
+    // Quick look-up (re-importing a directory): skips the parse for bytes already stored.
+    std::lock_guard lock(impl_->mutex);
+    if (auto existing = impl_->recordingWhere("sha256 = ?", sha)) return {*existing, true};
+  }
   std::istringstream in{std::string(csv)};
   const Recording rec = parseRecordingCsv(in, name);
   double rate = 0.0;
@@ -478,6 +547,7 @@ ImportResult Registry::importRecording(std::string_view csv, const std::string& 
   const int contacts = parseContacts(rec, name);
   const bool ground_truth = !rec.labels.empty() || !rec.events.empty();
 
+  std::lock_guard lock(impl_->mutex);
   Transaction tx(impl_->db);
   // Again under the write lock: another connection may have imported the same bytes meanwhile.
   if (auto existing = impl_->recordingWhere("sha256 = ?", sha)) return {*existing, true};
@@ -597,14 +667,14 @@ std::vector<std::pair<std::string, std::int64_t>> Registry::taskReferences() con
 
 // ---- jobs ----------------------------------------------------------------------------------
 
-std::int64_t Registry::createJob(const std::string& kind, const std::string& spec_json) {
+std::int64_t Registry::createJob(const std::string& kind, const std::string& spec_json, const std::string& owner) {
   std::lock_guard lock(impl_->mutex);
-  Statement st(impl_->db, "INSERT INTO jobs (kind, spec_json, state, created_at) VALUES (?, ?, 'queued', ?)");
-  st.bind(1, kind).bind(2, spec_json).bind(3, nowUtc()).run();
+  Statement st(impl_->db, "INSERT INTO jobs (kind, spec_json, state, created_at, owner) VALUES (?, ?, 'queued', ?, ?)");
+  st.bind(1, kind).bind(2, spec_json).bind(3, nowUtc()).bind(4, owner).run();
   return impl_->db.lastInsertRowid();
 }
 
-void Registry::startJob(std::int64_t id) {
+void Registry::startJob(std::int64_t id, const std::string& owner) {
   std::lock_guard lock(impl_->mutex);
   Transaction tx(impl_->db);
   const JobInfo j = impl_->requireJob(id);
@@ -612,8 +682,10 @@ void Registry::startJob(std::int64_t id) {
     throw RegistryError("registry: job " + std::to_string(id) + " cannot start: it is " +
                         std::string(toString(j.state)) + ", not queued");
   }
-  Statement st(impl_->db, "UPDATE jobs SET state = 'running', started_at = ? WHERE id = ?");
-  st.bind(1, nowUtc()).bind(2, id).run();
+  Statement st(impl_->db,
+               "UPDATE jobs SET state = 'running', started_at = ?, owner = COALESCE(NULLIF(?, ''), owner) "
+               "WHERE id = ?");
+  st.bind(1, nowUtc()).bind(2, owner).bind(3, id).run();
   tx.commit();
 }
 
@@ -647,21 +719,15 @@ std::string Registry::jobLog(std::int64_t id) const {
 }
 
 void Registry::finishJob(std::int64_t id, JobState final_state, const std::string& reason) {
-  if (final_state != JobState::kFailed && final_state != JobState::kCancelled &&
-      final_state != JobState::kInterrupted) {
-    throw InvalidArgument("registry: job " + std::to_string(id) + ": finishJob cannot set state " +
-                          std::string(toString(final_state)));
-  }
+  checkFinishState(id, final_state, "finishJob");
   std::lock_guard lock(impl_->mutex);
-  Transaction tx(impl_->db);
-  const JobInfo j = impl_->requireJob(id);
-  if (isFinal(j.state)) {
-    throw RegistryError("registry: job " + std::to_string(id) + " cannot become " + std::string(toString(final_state)) +
-                        ": it is already " + std::string(toString(j.state)));
-  }
-  Statement st(impl_->db, "UPDATE jobs SET state = ?, error = ?, finished_at = ? WHERE id = ?");
-  st.bind(1, toString(final_state)).bind(2, reason).bind(3, nowUtc()).bind(4, id).run();
-  tx.commit();
+  impl_->finishIfActive(id, final_state, reason, /*strict=*/true);
+}
+
+bool Registry::finishJobIfActive(std::int64_t id, JobState final_state, const std::string& reason) {
+  checkFinishState(id, final_state, "finishJobIfActive");
+  std::lock_guard lock(impl_->mutex);
+  return impl_->finishIfActive(id, final_state, reason, /*strict=*/false);
 }
 
 void Registry::finishJobSucceeded(std::int64_t id) {
@@ -691,12 +757,25 @@ std::vector<JobInfo> Registry::listJobs() const {
 }
 
 int Registry::markInterruptedJobs(const std::string& reason) {
+  const std::string this_host = hostName();
   std::lock_guard lock(impl_->mutex);
-  Statement st(impl_->db,
-               "UPDATE jobs SET state = 'interrupted', error = ?, finished_at = ? "
-               "WHERE state IN ('queued', 'running')");
-  st.bind(1, reason).bind(2, nowUtc()).run();
-  return impl_->db.changes();
+  Transaction tx(impl_->db);
+  std::vector<std::int64_t> dead;
+  {
+    Statement st(impl_->db, "SELECT id, owner FROM jobs WHERE state IN ('queued', 'running') ORDER BY id");
+    while (st.step()) {
+      if (ownerIsDead(st.columnText(1), this_host)) dead.push_back(st.columnInt64(0));
+    }
+  }
+  if (dead.empty()) return 0;
+  const std::string now = nowUtc();
+  Statement st(impl_->db, "UPDATE jobs SET state = 'interrupted', error = ?, finished_at = ? WHERE id = ?");
+  for (auto id : dead) {
+    st.bind(1, reason).bind(2, now).bind(3, id).run();
+    st.reset();
+  }
+  tx.commit();
+  return static_cast<int>(dead.size());
 }
 
 // ---- models --------------------------------------------------------------------------------
@@ -761,6 +840,12 @@ std::int64_t Registry::publishModel(const NewModel& model) {
       st.bind(1, version).bind(2, model.training_recordings[i]).bind(3, shas[i]).run();
       st.reset();
     }
+  }
+  if (model.activate && model.activate->expected_active == parent) {
+    // Activation before the job's final state, in the same transaction: nobody sees the job
+    // succeeded with its model not yet active, nor the model active without its audit row.
+    impl_->switchActive(parent, version, "activate", model.activate->actor, model.activate->reason);
+    impl_->hook("publish:activate");
   }
   if (model.job_id) {
     Statement st(db,

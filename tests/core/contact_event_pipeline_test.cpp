@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
+#include "cep/core/contact_event.hpp"
 #include "cep/core/error.hpp"
 #include "cep/core/evaluation.hpp"
 #include "cep/core/svm_model.hpp"
@@ -48,6 +50,17 @@ Replay replay(ContactEventPipeline& p, const Recording& r) {
   return out;
 }
 
+// Independent model of the online hold: frame i is detected when one of frames
+// i − (merge_gap − 1) .. i is flagged.
+std::vector<bool> heldFlags(const std::vector<bool>& flags, std::size_t merge_gap) {
+  const std::size_t hold = merge_gap > 1 ? merge_gap - 1 : 0;
+  std::vector<bool> out(flags.size(), false);
+  for (std::size_t i = 0; i < flags.size(); ++i) {
+    for (std::size_t j = i >= hold ? i - hold : 0; j <= i; ++j) out[i] = out[i] || flags[j];
+  }
+  return out;
+}
+
 TEST(ContactEventPipeline, FreeAirGivesNoneAndNoStop) {
   ContactEventPipeline p(tbmModel(), kFullRobot);
   const Replay r = replay(p, task().free_air);
@@ -78,9 +91,10 @@ TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
   ContactEventPipeline p(tbmModel(), kFullRobot);
   std::size_t classified = 0;
   std::vector<double> prob(a.svm.label.size());
+  const std::vector<bool> held = heldFlags(a.tbm->flags(rec), a.merge_gap);
   for (std::size_t i = 0; i < rec.frames.size(); ++i) {
     const PipelineStep& s = p.process(rec.frames[i]);
-    EXPECT_EQ(s.detected, a.tbm->flag(rec.frames[i]));
+    EXPECT_EQ(s.detected, held[i]);
     if (!s.classified) continue;
     ++classified;
     std::vector<double> row(x.row(i - (a.features.window - 1)).begin(), x.row(i - (a.features.window - 1)).end());
@@ -215,6 +229,68 @@ TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {
     }
   }
   EXPECT_GT(task_verdicts, 100u);
+}
+
+std::shared_ptr<const PipelineModel> tbmModelWithMergeGap(std::size_t merge_gap) {
+  ModelArtifact a = tbmModel()->artifact();
+  a.merge_gap = merge_gap;
+  return std::make_shared<const PipelineModel>(a);
+}
+
+TEST(ContactEventPipeline, OnlineHoldBridgesEveryGapTheOfflineEventsBridge) {
+  const Recording& rec = task().control;
+  for (std::size_t gap : {std::size_t{0}, std::size_t{1}, std::size_t{2}, std::size_t{25}, std::size_t{80}}) {
+    auto model = tbmModelWithMergeGap(gap);
+    const ThresholdDetector& tbm = *model->artifact().tbm;
+    const std::vector<bool> flags = tbm.flags(rec);
+    const std::vector<bool> held = heldFlags(flags, gap);
+    ContactEventPipeline p(model, kFullRobot);
+    std::vector<bool> detected;
+    for (const Frame& f : rec.frames) detected.push_back(p.process(f).detected);
+    std::size_t extra = 0;
+    for (std::size_t i = 0; i < flags.size(); ++i) {
+      EXPECT_EQ(detected[i], held[i]) << "merge_gap " << gap << ", frame " << i;
+      if (flags[i]) {
+        EXPECT_TRUE(detected[i]);
+      }
+      extra += detected[i] && !flags[i] ? 1 : 0;
+    }
+    if (gap <= 1) {
+      EXPECT_EQ(extra, 0u) << "merge_gap " << gap << " holds nothing";
+    }
+    // Every sample of an offline event (gaps < merge_gap bridged) is detected online.
+    for (const ContactEvent& e : tbm.detect(rec, gap)) {
+      for (std::size_t i = e.begin; i < e.end; ++i) EXPECT_TRUE(detected[i]) << "merge_gap " << gap << ", frame " << i;
+    }
+  }
+}
+
+TEST(ContactEventPipeline, OnlineHoldEndsMergeGapMinusOneFramesAfterTheLastFlag) {
+  auto model = tbmModelWithMergeGap(10);
+  const Recording& rec = task().collision;
+  const std::vector<bool> flags = model->artifact().tbm->flags(rec);
+  std::size_t last = flags.size();
+  for (std::size_t i = 0; i + 20 < flags.size(); ++i) {
+    bool quiet_after = true;
+    for (std::size_t j = i + 1; j <= i + 20; ++j) quiet_after = quiet_after && !flags[j];
+    if (flags[i] && quiet_after) {
+      last = i;
+      break;
+    }
+  }
+  ASSERT_LT(last, flags.size()) << "no flag followed by 20 quiet frames";
+  ContactEventPipeline p(model, kFullRobot);
+  for (std::size_t i = 0; i <= last + 20; ++i) {
+    const bool d = p.process(rec.frames[i]).detected;
+    if (i > last && i <= last + 9) {
+      EXPECT_TRUE(d) << "frame " << i - last << " after the last flag";
+    }
+    if (i > last + 9) {
+      EXPECT_FALSE(d) << "frame " << i - last << " after the last flag";
+    }
+  }
+  p.reset();  // the hold is part of the stream state
+  EXPECT_FALSE(p.process(task().free_air.frames[0]).detected);
 }
 
 TEST(ContactEventPipeline, ResetForgetsTheStream) {

@@ -15,6 +15,7 @@
 #include <fstream>
 #include <regex>
 #include <sstream>
+#include <stop_token>
 #include <thread>
 
 #include "cep/core/recording_csv.hpp"
@@ -193,6 +194,163 @@ TEST(Registry, RejectsNewerSchema) {
   const std::string msg = messageOf<RegistryError>([&] { Registry r(path); });
   EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
   EXPECT_NE(msg.find("newer"), std::string::npos) << msg;
+}
+
+/// The schema of version 1, as the v1 build created it (the fixture of the 1 -> 2 migration).
+constexpr const char* kSchemaV1 = R"sql(
+CREATE TABLE recordings (
+  id               INTEGER PRIMARY KEY,
+  name             TEXT    NOT NULL UNIQUE,
+  robot            TEXT    NOT NULL DEFAULT '',
+  task             TEXT    NOT NULL DEFAULT '',
+  kind             TEXT    NOT NULL DEFAULT '',
+  reference        TEXT    NOT NULL DEFAULT '',
+  split            TEXT    NOT NULL DEFAULT '' CHECK (split IN ('', 'train', 'test')),
+  contacts         INTEGER,
+  sample_rate_hz   REAL    NOT NULL,
+  channels         TEXT    NOT NULL,
+  samples          INTEGER NOT NULL,
+  has_ground_truth INTEGER NOT NULL CHECK (has_ground_truth IN (0, 1)),
+  sha256           TEXT    NOT NULL UNIQUE,
+  bytes            INTEGER NOT NULL,
+  content          BLOB    NOT NULL,
+  imported_at      TEXT    NOT NULL
+);
+CREATE TABLE task_references (
+  task         TEXT PRIMARY KEY,
+  recording_id INTEGER NOT NULL REFERENCES recordings(id)
+);
+CREATE TABLE jobs (
+  id            INTEGER PRIMARY KEY,
+  kind          TEXT NOT NULL,
+  spec_json     TEXT NOT NULL,
+  state         TEXT NOT NULL CHECK (state IN ('queued', 'running', 'succeeded', 'failed', 'cancelled', 'interrupted')),
+  progress      REAL NOT NULL DEFAULT 0,
+  stage         TEXT NOT NULL DEFAULT '',
+  error         TEXT NOT NULL DEFAULT '',
+  log           TEXT NOT NULL DEFAULT '',
+  created_at    TEXT NOT NULL,
+  started_at    TEXT NOT NULL DEFAULT '',
+  finished_at   TEXT NOT NULL DEFAULT '',
+  model_version INTEGER REFERENCES models(version)
+);
+CREATE TABLE models (
+  version         INTEGER PRIMARY KEY AUTOINCREMENT,
+  method          TEXT    NOT NULL CHECK (method IN ('tbm', 'dbm', 'hybrid')),
+  params_json     TEXT    NOT NULL,
+  channels        TEXT    NOT NULL,
+  metrics_json    TEXT    NOT NULL,
+  analysis_json   TEXT    NOT NULL,
+  artifact        BLOB    NOT NULL,
+  artifact_sha256 TEXT    NOT NULL,
+  artifact_bytes  INTEGER NOT NULL,
+  report_html     TEXT    NOT NULL DEFAULT '',
+  created_at      TEXT    NOT NULL,
+  status          TEXT    NOT NULL CHECK (status IN ('staged', 'active', 'retired')),
+  parent_version  INTEGER REFERENCES models(version),
+  job_id          INTEGER REFERENCES jobs(id)
+);
+CREATE UNIQUE INDEX models_one_active ON models(status) WHERE status = 'active';
+CREATE TABLE model_recordings (
+  model_version INTEGER NOT NULL REFERENCES models(version),
+  recording_id  INTEGER NOT NULL REFERENCES recordings(id),
+  sha256        TEXT    NOT NULL,
+  PRIMARY KEY (model_version, recording_id)
+);
+CREATE TABLE audit_log (
+  id           INTEGER PRIMARY KEY,
+  at           TEXT    NOT NULL,
+  action       TEXT    NOT NULL CHECK (action IN ('activate', 'rollback')),
+  from_version INTEGER REFERENCES models(version),
+  to_version   INTEGER NOT NULL REFERENCES models(version),
+  actor        TEXT    NOT NULL,
+  reason       TEXT    NOT NULL
+);
+PRAGMA user_version = 1;
+)sql";
+
+std::string sqlQuote(const std::string& text) {
+  std::string out = "'";
+  for (char c : text) {
+    out += c;
+    if (c == '\'') out += '\'';
+  }
+  return out + "'";
+}
+
+TEST(RegistryMigration, Version1DatabaseIsMigratedWithItsDataIntact) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  const std::string csv = recordingCsv("free_air", 1);
+  const std::string sha = sha256Hex(csv);
+  rawSql(path, kSchemaV1);
+  rawSql(path,
+         "INSERT INTO recordings (id, name, robot, task, kind, reference, split, contacts, sample_rate_hz, channels, "
+         "samples, has_ground_truth, sha256, bytes, content, imported_at) VALUES (1, 'fa', 'r1', 'pick', 'free_air', "
+         "'fa', 'train', 2, 100, 'fx,tau1,tau2', 10, 1, " +
+             sqlQuote(sha) + ", " + std::to_string(csv.size()) + ", CAST(" + sqlQuote(csv) +
+             " AS BLOB), '2026-01-01T00:00:00.000Z');"
+             "INSERT INTO task_references VALUES ('pick', 1);"
+             "INSERT INTO jobs (id, kind, spec_json, state, progress, log, created_at, started_at, finished_at) VALUES "
+             "(1, 'train', '{}', 'succeeded', 1, 'old log\n', '2026-01-01T00:00:01.000Z', '2026-01-01T00:00:02.000Z', "
+             "'2026-01-01T00:00:03.000Z'),"
+             "(2, 'train', '{\"method\": \"dbm\"}', 'running', 0.5, '', '2026-01-01T00:00:04.000Z', "
+             "'2026-01-01T00:00:05.000Z', '');"
+             "INSERT INTO models (version, method, params_json, channels, metrics_json, analysis_json, artifact, "
+             "artifact_sha256, artifact_bytes, created_at, status, job_id) VALUES (1, 'tbm', '{}', 'tau1', '{}', '{}', "
+             "CAST('art' AS BLOB), " +
+             sqlQuote(sha256Hex("art")) +
+             ", 3, '2026-01-01T00:00:03.000Z', 'active', 1);"
+             "UPDATE jobs SET model_version = 1 WHERE id = 1;"
+             "INSERT INTO model_recordings VALUES (1, 1, " +
+             sqlQuote(sha) +
+             ");"
+             "INSERT INTO audit_log (at, action, from_version, to_version, actor, reason) VALUES "
+             "('2026-01-01T00:00:03.500Z', 'activate', NULL, 1, 'cli:user', 'first');");
+
+  {
+    Registry r(path);
+    EXPECT_EQ(r.schemaVersion(), 2);
+    EXPECT_EQ(r.checkIntegrity(), "");
+    const auto rec = r.recording(1);
+    ASSERT_TRUE(rec);
+    EXPECT_EQ(rec->name, "fa");
+    EXPECT_EQ(rec->split, "train");
+    EXPECT_EQ(r.recordingContent(1), csv);
+    EXPECT_EQ(r.loadRecording(1).frames.size(), 10U);
+    EXPECT_EQ(r.taskReference("pick"), 1);
+    const auto jobs = r.listJobs();
+    ASSERT_EQ(jobs.size(), 2U);
+    EXPECT_EQ(jobs[0].state, JobState::kSucceeded);
+    EXPECT_EQ(jobs[0].model_version, 1);
+    EXPECT_EQ(jobs[0].owner, "");
+    EXPECT_EQ(r.jobLog(1), "old log\n");
+    EXPECT_EQ(jobs[1].state, JobState::kRunning);
+    EXPECT_DOUBLE_EQ(jobs[1].progress, 0.5);
+    EXPECT_EQ(jobs[1].spec_json, R"({"method": "dbm"})");
+    EXPECT_EQ(jobs[1].owner, "");
+    const auto active = r.activeModel();
+    ASSERT_TRUE(active);
+    EXPECT_EQ(active->version, 1);
+    EXPECT_EQ(r.modelArtifact(1), "art");
+    ASSERT_EQ(active->training_recordings.size(), 1U);
+    EXPECT_EQ(active->training_recordings[0].second, sha);
+    ASSERT_EQ(r.auditLog().size(), 1U);
+    EXPECT_EQ(r.auditLog()[0].actor, "cli:user");
+    // The new column works; the legacy running job (no owner) counts as dead.
+    const auto job = r.createJob("train", "{}", "somehost:42");
+    EXPECT_EQ(r.job(job)->owner, "somehost:42");
+    EXPECT_EQ(r.markInterruptedJobs("restarted"), 1);
+    EXPECT_EQ(r.job(2)->state, JobState::kInterrupted);
+    EXPECT_EQ(r.job(job)->state, JobState::kQueued);
+    // Versions continue after the migrated ones.
+    EXPECT_EQ(r.publishModel(newModel({1})), 2);
+  }
+  // Reopening a migrated file changes nothing.
+  Registry again(path);
+  EXPECT_EQ(again.schemaVersion(), Registry::kSchemaVersion);
+  EXPECT_EQ(again.listJobs().size(), 3U);
+  EXPECT_EQ(again.checkIntegrity(), "");
 }
 
 TEST(Registry, RejectsFileThatIsNotSqlite) {
@@ -459,6 +617,99 @@ TEST(RegistryJobs, MarkInterruptedJobsEndsQueuedAndRunningOnly) {
   EXPECT_EQ(jobs[2].id, failed);
 }
 
+/// The pid of a process that has exited and been reaped (so, for now, belongs to nobody).
+pid_t deadPid() {
+  const pid_t pid = fork();
+  if (pid == 0) _exit(0);
+  if (pid == -1) return -1;
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return pid;
+}
+
+std::string thisHost() {
+  char buf[256] = {};
+  gethostname(buf, sizeof buf - 1);
+  return buf;
+}
+
+TEST(RegistryJobs, CurrentProcessOwnerIsHostAndPid) {
+  EXPECT_EQ(currentProcessOwner(), thisHost() + ":" + std::to_string(getpid()));
+}
+
+TEST(RegistryJobs, OwnerIsStoredAndReplacedByStart) {
+  Registry r(":memory:");
+  const auto none = r.createJob("train", "{}");
+  EXPECT_EQ(r.job(none)->owner, "");
+  const auto a = r.createJob("train", "{}", "host-a:10");
+  EXPECT_EQ(r.job(a)->owner, "host-a:10");
+  r.startJob(a);  // "" keeps the owner
+  EXPECT_EQ(r.job(a)->owner, "host-a:10");
+  const auto b = r.createJob("train", "{}", "host-a:10");
+  r.startJob(b, "host-b:20");
+  EXPECT_EQ(r.job(b)->owner, "host-b:20");
+  EXPECT_EQ(r.job(b)->state, JobState::kRunning);
+  r.startJob(none, currentProcessOwner());
+  EXPECT_EQ(r.listJobs().at(0).owner, currentProcessOwner());
+}
+
+TEST(RegistryJobs, MarkInterruptedJobsEndsOnlyJobsOfDeadOwners) {
+  const pid_t dead = deadPid();
+  ASSERT_GT(dead, 0);
+  Registry r(":memory:");
+  const auto mine = r.createJob("train", "{}", currentProcessOwner());
+  const auto mine_running = r.createJob("train", "{}");
+  r.startJob(mine_running, currentProcessOwner());
+  const auto gone = r.createJob("train", "{}", thisHost() + ":" + std::to_string(dead));
+  const auto gone_running = r.createJob("train", "{}");
+  r.startJob(gone_running, thisHost() + ":" + std::to_string(dead));
+  const auto other_host = r.createJob("train", "{}", "otherhost:1");
+  const auto legacy = r.createJob("train", "{}");
+  const auto garbage = r.createJob("train", "{}", thisHost() + ":not-a-pid");
+
+  EXPECT_EQ(r.markInterruptedJobs("trainer restarted"), 3);
+  EXPECT_EQ(r.job(mine)->state, JobState::kQueued);
+  EXPECT_EQ(r.job(mine_running)->state, JobState::kRunning);
+  EXPECT_EQ(r.job(gone)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(gone)->error, "trainer restarted");
+  EXPECT_FALSE(r.job(gone)->finished_at.empty());
+  EXPECT_EQ(r.job(gone_running)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(other_host)->state, JobState::kQueued);
+  EXPECT_EQ(r.job(legacy)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(garbage)->state, JobState::kQueued);
+  EXPECT_EQ(r.markInterruptedJobs("again"), 0);
+}
+
+TEST(RegistryJobs, FinishJobIfActiveIsIdempotent) {
+  Registry r(":memory:");
+  const auto running = runningJob(r);
+  EXPECT_TRUE(r.finishJobIfActive(running, JobState::kFailed, "first"));
+  EXPECT_EQ(r.job(running)->state, JobState::kFailed);
+  const std::string finished_at = r.job(running)->finished_at;
+  EXPECT_FALSE(r.finishJobIfActive(running, JobState::kCancelled, "second"));
+  EXPECT_EQ(r.job(running)->state, JobState::kFailed);
+  EXPECT_EQ(r.job(running)->error, "first");
+  EXPECT_EQ(r.job(running)->finished_at, finished_at);
+
+  const auto queued = r.createJob("train", "{}");
+  EXPECT_TRUE(r.finishJobIfActive(queued, JobState::kCancelled, "user"));
+  EXPECT_EQ(r.job(queued)->state, JobState::kCancelled);
+
+  const auto succeeded = runningJob(r);
+  r.finishJobSucceeded(succeeded);
+  EXPECT_FALSE(r.finishJobIfActive(succeeded, JobState::kInterrupted, "late"));
+  EXPECT_EQ(r.job(succeeded)->state, JobState::kSucceeded);
+  EXPECT_EQ(r.job(succeeded)->error, "");
+  // finishJob stays strict.
+  EXPECT_THROW(r.finishJob(succeeded, JobState::kInterrupted, "late"), RegistryError);
+
+  const auto other = runningJob(r);
+  EXPECT_THROW(r.finishJobIfActive(999, JobState::kFailed, "x"), RegistryError);
+  EXPECT_THROW(r.finishJobIfActive(other, JobState::kSucceeded, "x"), InvalidArgument);
+  EXPECT_THROW(r.finishJobIfActive(other, JobState::kRunning, "x"), InvalidArgument);
+  EXPECT_EQ(r.job(other)->state, JobState::kRunning);
+}
+
 TEST(RegistryJobs, OneObjectIsSharedByThreads) {
   Registry r(":memory:");
   std::vector<std::thread> threads;
@@ -525,6 +776,102 @@ TEST(RegistryModels, PublishAssignsMonotonicVersionsAndRecordsEverything) {
   EXPECT_THROW(r.modelArtifact(4), RegistryError);
   EXPECT_THROW(r.modelReport(4), RegistryError);
   EXPECT_EQ(r.checkIntegrity(), "");
+}
+
+NewModel activating(NewModel m, std::optional<std::int64_t> expected_active) {
+  m.activate = NewModel::Activation{"auto", "better cv", expected_active};
+  return m;
+}
+
+TEST(RegistryModels, PublishCanActivateInItsTransaction) {
+  Registry r(":memory:");
+  const auto rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+  // Nothing active, nothing expected: v1 becomes active.
+  const auto job1 = runningJob(r);
+  EXPECT_EQ(r.publishModel(activating(newModel({rec}, job1), std::nullopt)), 1);
+  EXPECT_EQ(r.model(1)->status, ModelStatus::kActive);
+  EXPECT_FALSE(r.model(1)->parent_version);
+  EXPECT_EQ(r.job(job1)->state, JobState::kSucceeded);
+  ASSERT_EQ(r.auditLog().size(), 1U);
+  EXPECT_EQ(r.auditLog()[0].action, "activate");
+  EXPECT_FALSE(r.auditLog()[0].from_version);
+  EXPECT_EQ(r.auditLog()[0].to_version, 1);
+  EXPECT_EQ(r.auditLog()[0].actor, "auto");
+  EXPECT_EQ(r.auditLog()[0].reason, "better cv");
+
+  // v1 active as expected: v2 replaces it, v1 retired.
+  EXPECT_EQ(r.publishModel(activating(newModel({rec}), 1)), 2);
+  EXPECT_EQ(r.activeModel()->version, 2);
+  EXPECT_EQ(r.model(1)->status, ModelStatus::kRetired);
+  EXPECT_EQ(r.model(2)->parent_version, 1);
+  ASSERT_EQ(r.auditLog().size(), 2U);
+  EXPECT_EQ(r.auditLog()[1].from_version, 1);
+  EXPECT_EQ(r.auditLog()[1].to_version, 2);
+  // The activation is in the history: rollback returns to v1.
+  EXPECT_EQ(r.rollback("test", "undo"), 1);
+  EXPECT_EQ(r.checkIntegrity(), "");
+}
+
+TEST(RegistryModels, PublishWithStaleExpectedActiveStaysStaged) {
+  Registry r(":memory:");
+  r.publishModel(newModel({}));
+  r.activateModel(1, "test", "v1");
+  // Expected 7 (or none), but 1 is active: staged, no audit row, the job still succeeds.
+  const auto job = runningJob(r);
+  EXPECT_EQ(r.publishModel(activating(newModel({}, job), 7)), 2);
+  EXPECT_EQ(r.publishModel(activating(newModel({}), std::nullopt)), 3);
+  EXPECT_EQ(r.model(2)->status, ModelStatus::kStaged);
+  EXPECT_EQ(r.model(3)->status, ModelStatus::kStaged);
+  EXPECT_EQ(r.activeModel()->version, 1);
+  EXPECT_EQ(r.auditLog().size(), 1U);
+  EXPECT_EQ(r.job(job)->state, JobState::kSucceeded);
+  EXPECT_EQ(r.job(job)->model_version, 2);
+  // Nothing active, but 1 expected: staged too.
+  Registry empty(":memory:");
+  EXPECT_EQ(empty.publishModel(activating(newModel({}), 1)), 1);
+  EXPECT_FALSE(empty.activeModel());
+  EXPECT_TRUE(empty.auditLog().empty());
+}
+
+TEST(RegistryModels, PublishActivationIsVisibleTogetherWithTheModelAndTheJob) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry reader(path);
+  std::vector<std::string> seen_inside;
+  bool fail_at_activate = true;
+  RegistryOptions o;
+  o.fault_hook = [&](std::string_view point) {
+    if (point != "publish:activate" && point != "publish:before_commit") return;
+    // Another connection sees none of the uncommitted publish.
+    seen_inside.push_back(std::string(point) + " " + std::to_string(reader.listModels().size()) + " " +
+                          std::to_string(reader.auditLog().size()) + " " +
+                          std::string(toString(reader.listJobs().at(0).state)));
+    if (point == "publish:activate" && fail_at_activate) throw InjectedFault("activate");
+  };
+  Registry writer(path, o);
+  const auto job = runningJob(writer);
+  const NewModel m = activating(newModel({}, job), std::nullopt);
+
+  EXPECT_THROW(writer.publishModel(m), InjectedFault);
+  EXPECT_EQ(seen_inside, std::vector<std::string>{"publish:activate 0 0 running"});
+  // A fault at publish:activate leaves nothing: no model, no audit row, the job still running.
+  EXPECT_TRUE(writer.listModels().empty());
+  EXPECT_TRUE(writer.auditLog().empty());
+  EXPECT_EQ(writer.job(job)->state, JobState::kRunning);
+  EXPECT_FALSE(writer.job(job)->model_version);
+  EXPECT_EQ(writer.checkIntegrity(), "");
+
+  fail_at_activate = false;
+  seen_inside.clear();
+  EXPECT_EQ(writer.publishModel(m), 1);
+  EXPECT_EQ(seen_inside,
+            (std::vector<std::string>{"publish:activate 0 0 running", "publish:before_commit 0 0 running"}));
+  // After the commit: model active, audit row and job succeeded, all at once.
+  EXPECT_EQ(reader.activeModel()->version, 1);
+  ASSERT_EQ(reader.auditLog().size(), 1U);
+  EXPECT_EQ(reader.auditLog()[0].to_version, 1);
+  EXPECT_EQ(reader.job(job)->state, JobState::kSucceeded);
+  EXPECT_EQ(reader.job(job)->model_version, 1);
 }
 
 TEST(RegistryModels, InvalidInputIsRejectedAndNothingStored) {
@@ -676,6 +1023,14 @@ struct FaultFixture {
     job = runningJob(r);
   }
 
+  /// A publish of a new model by the running job that activates it (2 is active), so every
+  /// "publish:" point is passed.
+  NewModel publishing() const {
+    NewModel m = newModel({rec}, job);
+    m.activate = NewModel::Activation{"auto", "better", 2};
+    return m;
+  }
+
   RegistryOptions options() {
     RegistryOptions o;
     o.fault_hook = [this](std::string_view point) {
@@ -697,7 +1052,7 @@ TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
   if (point == "import:before_commit") {
     EXPECT_THROW(f.r.importRecording(recordingCsv("task_contact", 9), "new"), InjectedFault);
   } else if (point.rfind("publish:", 0) == 0) {
-    EXPECT_THROW(f.r.publishModel(newModel({f.rec}, f.job)), InjectedFault);
+    EXPECT_THROW(f.r.publishModel(f.publishing()), InjectedFault);
   } else if (point == "activate:before_commit") {
     EXPECT_THROW(f.r.activateModel(1, "test", "back to v1"), InjectedFault);
   } else if (point == "rollback:before_commit") {
@@ -718,7 +1073,8 @@ TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
   if (point == "import:before_commit") {
     EXPECT_FALSE(f.r.importRecording(recordingCsv("task_contact", 9), "new").duplicate);
   } else if (point.rfind("publish:", 0) == 0) {
-    EXPECT_EQ(f.r.publishModel(newModel({f.rec}, f.job)), 3);
+    EXPECT_EQ(f.r.publishModel(f.publishing()), 3);
+    EXPECT_EQ(f.r.activeModel()->version, 3);  // publishing() auto-activates
   } else if (point == "activate:before_commit") {
     f.r.activateModel(1, "test", "back to v1");
   } else {
@@ -728,8 +1084,8 @@ TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryPoint, RegistryFaultTest,
-                         ::testing::Values("import:before_commit", "publish:model_row", "publish:before_commit",
-                                           "activate:before_commit", "rollback:before_commit"),
+                         ::testing::Values("import:before_commit", "publish:model_row", "publish:activate",
+                                           "publish:before_commit", "activate:before_commit", "rollback:before_commit"),
                          [](const auto& param_info) {
                            std::string n = param_info.param;
                            for (char& c : n) {
@@ -852,10 +1208,11 @@ TEST(RegistryConcurrency, ReadsStayConsistentWhileAnotherConnectionPublishes) {
       recs.push_back(setup.importRecording(recordingCsv("free_air", i), "r" + std::to_string(i)).recording.id);
   }
   constexpr int kModels = 20;
-  std::atomic<bool> done{false};
   std::atomic<int> reads{0};
   std::vector<std::string> problems;
-  std::thread reader_thread([&] {
+  // A jthread: joined (after a stop request) however this test leaves the scope, also when an
+  // ASSERT below returns early — a joinable std::thread would call std::terminate there.
+  std::jthread reader_thread([&](const std::stop_token& stop) {
     Registry reader(path);
     std::size_t last = 0;
     auto check = [&] {
@@ -882,7 +1239,7 @@ TEST(RegistryConcurrency, ReadsStayConsistentWhileAnotherConnectionPublishes) {
       reads.fetch_add(1);
     };
     try {
-      while (!done.load()) check();
+      while (!stop.stop_requested()) check();
       check();
     } catch (const std::exception& e) {
       problems.push_back(e.what());
@@ -896,7 +1253,7 @@ TEST(RegistryConcurrency, ReadsStayConsistentWhileAnotherConnectionPublishes) {
       if (i % 5 == 0) writer.activateModel(i, "auto", "better");
     }
   }
-  done.store(true);
+  reader_thread.request_stop();
   reader_thread.join();
   EXPECT_TRUE(problems.empty()) << problems.size() << " problems, first: " << problems.front();
   EXPECT_GT(reads.load(), 1);

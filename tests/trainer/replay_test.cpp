@@ -77,6 +77,42 @@ TEST(Replay, MatchesAFrameByFrameRunOfThePipeline) {
   EXPECT_GT(all.instanceAccuracy(), 0.5);
 }
 
+TEST(Replay, KeepsPerFrameOutputAndHonoursTheHoldOverride) {
+  Trained t(DetectionMethod::kTbm);
+  ASSERT_EQ(t.model->artifact().merge_gap, 10u);
+  const LabellingInput& in = t.inputs[3];
+  const std::vector<LabellingInput> one{in};
+  for (std::size_t hold : {std::size_t{0}, std::size_t{9}}) {
+    ReplayOptions o;
+    if (hold == 0) o.hold_frames = 0;  // hold 9 = the default (merge_gap - 1)
+    const auto results = replayRecordings(t.model, one, o);
+    ASSERT_EQ(results.size(), 1u);
+    const ReplayResult& r = results[0];
+    const std::size_t n = in.recording->frames.size();
+    ASSERT_EQ(r.detected.size(), n);
+    ASSERT_EQ(r.verdicts.size(), n);
+    ASSERT_EQ(r.reactions.size(), n);
+    // Independent: the detector's raw flags, held for `hold` frames.
+    const std::vector<bool> flags = t.model->artifact().tbm->flags(*in.recording);
+    std::size_t held_only = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      bool expected = false;
+      for (std::size_t j = i >= hold ? i - hold : 0; j <= i; ++j) expected = expected || flags[j];
+      EXPECT_EQ(r.detected[i], expected) << "hold " << hold << ", frame " << i;
+      if (!r.detected[i]) {
+        EXPECT_EQ(r.verdicts[i], ContactClass::kNone);
+      }
+      held_only += r.detected[i] && !flags[i] ? 1 : 0;
+    }
+    if (hold == 0) {
+      EXPECT_EQ(held_only, 0u);
+    } else {
+      EXPECT_GT(held_only, 0u);
+    }
+    EXPECT_EQ(evaluate(*in.recording, r.verdicts, r.reactions).confusion, r.evaluation.confusion);
+  }
+}
+
 TEST(Replay, DbmNeedsEachRecordingsReference) {
   Trained t(DetectionMethod::kDbm);
   EXPECT_NO_THROW(replayRecordings(t.model, t.inputs));

@@ -120,11 +120,9 @@ TEST(Train, TbmModelLoadsIntoThePipelineAndReportsBothCvKinds) {
   for (const auto& f : recs[3].recording.frames) collision_verdicts += pipeline.process(f).verdict == ContactClass::kCollision;
   EXPECT_GT(collision_verdicts, 0u) << "the collision recording gets collision verdicts";
   EXPECT_EQ(out.recording_ids.size(), recs.size());
-  EXPECT_EQ(out.windows, [&] {
-    std::size_t n = 0;
-    for (auto c : out.windows_per_class) n += c;
-    return n;
-  }());
+  for (ContactClass c : {ContactClass::kTaskContact, ContactClass::kControlContact, ContactClass::kCollision}) {
+    EXPECT_GT(out.windows_per_class[toId(c)], 0u) << toString(c);
+  }
   // Both CV kinds, with confusion matrices over the classes seen.
   EXPECT_EQ(out.selected.kind, CvKind::kGroupedByRecording);
   EXPECT_EQ(out.other.kind, CvKind::kRandomWindows);

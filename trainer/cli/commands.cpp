@@ -3,7 +3,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -95,7 +97,7 @@ class CliJobControl final : public JobControl {
       try {
         registry_.updateJob(job_, fraction, stage);
       } catch (const std::exception&) {
-        // The job may have ended (e.g. failed elsewhere); progress is advisory.
+        ended_elsewhere_ = true;  // cancelled from elsewhere (CancelJob on the same registry): stop
       }
       last_db_ = now;
     }
@@ -128,7 +130,9 @@ class CliJobControl final : public JobControl {
     std::fprintf(stderr, "%s\n", line.c_str());
     bar_shown_ = false;
   }
-  bool cancelled() const override { return false; }
+  bool cancelled() const override { return interrupted_ != 0 || ended_elsewhere_.load(); }
+  /// Set from the SIGINT/SIGTERM handler: the job stops at its next checkpoint, ends cancelled.
+  static inline volatile std::sig_atomic_t interrupted_ = 0;
 
  private:
   void finishBar() {
@@ -142,7 +146,10 @@ class CliJobControl final : public JobControl {
   Clock::time_point last_db_{}, last_draw_{};
   int last_step_ = -1;
   bool bar_shown_ = false;
+  std::atomic<bool> ended_elsewhere_{false};
 };
+
+extern "C" void onInterrupt(int) { CliJobControl::interrupted_ = 1; }
 
 void printConfusion(const json& cv, std::ostream& out) {
   const auto& classes = cv["classes"];
@@ -234,7 +241,8 @@ int runTrain(const TrainOptions& o, std::ostream& out) {
   if (o.activate && !spec.auto_activate_margin) spec.actor = "cli";
   spec.validate();
   registry::Registry reg(o.registry);
-  const std::int64_t job = reg.createJob("train", toJson(spec));
+  reg.markInterruptedJobs("its trainer process ended before the job finished");
+  const std::int64_t job = reg.createJob("train", toJson(spec), registry::currentProcessOwner());
   out << "training job " << job << ": " << toString(spec.method) << ", " << spec.folds << "-fold CV over "
       << spec.log2_c.size() << " x " << spec.log2_gamma.size() << " (log2 C, log2 gamma), selected by "
       << toString(spec.select_by) << " CV\n";
@@ -243,7 +251,12 @@ int runTrain(const TrainOptions& o, std::ostream& out) {
   std::optional<std::int64_t> version;
   {
     CliJobControl control(reg, job, o.quiet);
+    // Ctrl-C / SIGTERM: stop at the next checkpoint and end the job cancelled, not left running.
+    std::signal(SIGINT, onInterrupt);
+    std::signal(SIGTERM, onInterrupt);
     version = runTrainingJob(reg, job, control);
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
   }
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   if (!version) {
@@ -293,7 +306,7 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
   std::size_t n = 0;
   for (const auto& r : l.recordings) n += r.events.size();
   out << "wrote " << n << " detected segments of " << files.size() << " recordings to " << o.out.string()
-      << "\ncorrect the label column (none drops a false detection), then train with --segments " << o.out.string()
+      << "\ncorrect the label column (none: a false detection, trained as none), then train with --segments " << o.out.string()
       << '\n';
   return 0;
 }
@@ -346,7 +359,9 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     }
     inputs.push_back(in);
   }
-  const auto results = replayRecordings(model, inputs);
+  ReplayOptions replay_options;
+  replay_options.hold_frames = o.hold_frames;
+  const auto results = replayRecordings(model, inputs, replay_options);
   Evaluation all;
   for (const auto& r : results) all.merge(r.evaluation);
 

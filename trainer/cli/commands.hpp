@@ -49,6 +49,8 @@ struct EvaluateOptions {
   std::optional<std::filesystem::path> json_out;   ///< write the figures as JSON here
   /// Write one CSV per replayed recording here: t,detected,verdict,reaction,label,event.
   std::optional<std::filesystem::path> dump_dir;
+  /// Online hold of the detector flags [frames]; nullopt = the model's merge_gap − 1.
+  std::optional<std::size_t> hold_frames;
 };
 int runEvaluate(const EvaluateOptions& o, std::ostream& out);
 

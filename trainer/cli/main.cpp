@@ -86,6 +86,7 @@ int main(int argc, char** argv) {
   exp->add_option("--report", report_out, "HTML report file");
   EvaluateOptions eo;
   std::string eval_recordings, eval_json, eval_dump;
+  long long eval_hold = -1;
   auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
   evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
   evaluate->add_option("--split", eo.split, "Registry recordings to replay: test, train or all")->capture_default_str();
@@ -94,6 +95,8 @@ int main(int argc, char** argv) {
   evaluate->add_option("--json", eval_json, "Also write the figures as JSON here");
   evaluate->add_option("--dump", eval_dump,
                        "Write per-frame CSVs (t,detected,verdict,reaction,label,event) per recording into this directory");
+  evaluate->add_option("--hold", eval_hold, "Online hold of the detector flags [frames] (default: the model's merge_gap - 1)")
+      ->check(CLI::NonNegativeNumber);
   std::string reason;
   auto* activate = app.add_subcommand("activate", "Make a model the active one (audited)");
   activate->add_option("version", version, "Model version")->required();
@@ -166,6 +169,7 @@ int main(int argc, char** argv) {
       if (!eval_recordings.empty()) eo.recordings = eval_recordings;
       if (!eval_json.empty()) eo.json_out = eval_json;
       if (!eval_dump.empty()) eo.dump_dir = eval_dump;
+      if (eval_hold >= 0) eo.hold_frames = static_cast<std::size_t>(eval_hold);
       return runEvaluate(eo, std::cout);
     }
     if (*activate) return runActivate(registry, version, reason.empty() ? "cep-trainer activate" : reason, std::cout);

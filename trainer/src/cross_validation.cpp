@@ -269,16 +269,16 @@ GridResult gridSearch(const FeatureMatrix& x, std::span<const int> y, std::span<
       if (stop.load()) return;
       const std::size_t t = next.fetch_add(1);
       if (t >= total) return;
-      if (options.cancelled && options.cancelled()) {
-        std::lock_guard lock(mutex);
-        was_cancelled = true;
-        stop.store(true);
-        return;
-      }
       const std::size_t task = order[t];
       GridCell& cell = result.cells[task / folds];
       const int f = static_cast<int>(task % static_cast<std::size_t>(folds));
       try {
+        if (options.cancelled && options.cancelled()) {
+          std::lock_guard lock(mutex);
+          was_cancelled = true;
+          stop.store(true);
+          return;
+        }
         train_x = FeatureMatrix(train_rows[f].size(), x.cols());
         train_y.resize(train_rows[f].size());
         for (std::size_t k = 0; k < train_rows[f].size(); ++k) {
@@ -293,21 +293,22 @@ GridResult gridSearch(const FeatureMatrix& x, std::span<const int> y, std::span<
         if (!base.class_weights.empty()) p.class_weights = balancedClassWeights(train_y);
         const SvmModel model = SvmModel::train(train_x, train_y, p);
         for (std::size_t r : test_rows[f]) cell.predicted[r] = model.predict(x.row(r));  // rows of one fold: no race
+        std::lock_guard lock(mutex);
+        ++done;
+        if (options.progress) options.progress(done, total);
       } catch (...) {
         std::lock_guard lock(mutex);
         if (!error) error = std::current_exception();
         stop.store(true);
         return;
       }
-      std::lock_guard lock(mutex);
-      ++done;
-      if (options.progress) options.progress(done, total);
     }
   };
-  std::vector<std::thread> pool;
-  for (unsigned k = 1; k < threads; ++k) pool.emplace_back(worker);
-  worker();
-  for (auto& th : pool) th.join();
+  {
+    std::vector<std::jthread> pool;  // joined on every exit, also if starting a thread fails
+    for (unsigned k = 1; k < threads; ++k) pool.emplace_back(worker);
+    worker();
+  }
   if (error) std::rethrow_exception(error);
   if (was_cancelled) throw JobCancelled("cross-validation cancelled");
 

@@ -141,7 +141,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
 
   // Windows, recording by recording (in parallel), merged in input order.
   std::vector<TrainingSet> parts(inputs.size());
-  std::atomic<std::size_t> done{0};
+  std::size_t done = 0;
   std::mutex progress_mutex;
   parallelFor(inputs.size(), threads, [&](std::size_t i) {
     const LabellingInput& in = inputs[i];
@@ -201,10 +201,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     lr.events.insert(lr.events.end(), false_detections.begin(), false_detections.end());
     std::sort(lr.events.begin(), lr.events.end(),
               [](const ContactEvent& a, const ContactEvent& b) { return a.begin < b.begin; });
-    const std::size_t n = done.fetch_add(1) + 1;
     if (progress) {
-      std::lock_guard lock(progress_mutex);
-      progress(n, inputs.size());
+      std::lock_guard lock(progress_mutex);  // count under the lock so "k/n" never runs backwards
+      progress(++done, inputs.size());
     }
   });
   const std::optional<ContactClass> drop =

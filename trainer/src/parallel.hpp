@@ -37,10 +37,11 @@ void parallelFor(std::size_t count, unsigned threads, Body&& body) {
       }
     }
   };
-  std::vector<std::thread> pool;
-  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  {
+    std::vector<std::jthread> pool;  // joined on every exit, also if starting a thread fails
+    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker);
+    worker();
+  }
   if (error) std::rethrow_exception(error);
 }
 

@@ -18,6 +18,7 @@ ReplayResult replayOne(const std::shared_ptr<const PipelineModel>& model, const 
     reference = std::shared_ptr<const Recording>(in.reference, [](const Recording*) {});  // borrowed
   }
   ContactEventPipeline pipeline(model, r.channels, options.policy, reference);
+  if (options.hold_frames) pipeline.setHoldFrames(*options.hold_frames);
   std::vector<bool> detected;
   std::vector<ContactClass> verdicts;
   std::vector<Reaction> reactions;

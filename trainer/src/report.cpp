@@ -1,6 +1,7 @@
 #include "cep/trainer/report.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -352,7 +353,9 @@ void gridHeatMap(std::string& out, const GridReport& g, std::size_t index) {
            "\" dominant-baseline=\"central\">" + percent(lo + f * (hi - lo)) + "</text>";
   }
   out += "</g>\n</svg></div>\n";
-  out += "<p class=\"caption\">Accuracy [%] per (log2 C, log2 \xCE\xB3); outlined: the chosen cell";
+  std::string metric = g.metric.empty() ? std::string("accuracy") : g.metric;
+  metric[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(metric[0])));
+  out += "<p class=\"caption\">" + escapeHtml(metric) + " [%] per (log2 C, log2 \xCE\xB3); outlined: the chosen cell";
   if (g.best_c < rows && g.best_gamma < cols) {
     out += " (log2 C = " + number(g.log2_c[g.best_c]) + ", log2 \xCE\xB3 = " + number(g.log2_gamma[g.best_gamma]) +
            ", " + percent(g.accuracy[g.best_c][g.best_gamma]) + ")";
@@ -369,7 +372,7 @@ void sweepChart(std::string& out, const SweepReport& s, std::size_t index) {
   }
   std::vector<std::pair<double, double>> points;
   for (std::size_t i = 0; i < s.values.size(); ++i) {
-    if (std::isfinite(s.values[i])) points.emplace_back(s.values[i], s.accuracy[i]);
+    if (std::isfinite(s.values[i]) && std::isfinite(s.accuracy[i])) points.emplace_back(s.values[i], s.accuracy[i]);
   }
   std::stable_sort(points.begin(), points.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   double xlo = std::numeric_limits<double>::infinity(), xhi = -xlo, ylo = xlo, yhi = -xlo;
@@ -397,7 +400,7 @@ void sweepChart(std::string& out, const SweepReport& s, std::size_t index) {
 
   out += "<div class=\"chart\"><h3>" + escapeHtml(s.parameter.empty() ? "sweep" : s.parameter) + "</h3>\n";
   out += "<svg class=\"sweep\" viewBox=\"0 0 " + px(width) + " " + px(height) + "\" width=\"" + px(width) +
-         "\" height=\"" + px(height) + "\" role=\"img\" aria-label=\"" + escapeHtml("accuracy against " + s.parameter) +
+         "\" height=\"" + px(height) + "\" role=\"img\" aria-label=\"" + escapeHtml((s.metric.empty() ? std::string("accuracy") : s.metric) + " against " + s.parameter) +
          "\">\n";
   // Grid lines and ticks.
   out += "<g font-size=\"11\" fill=\"#374151\">\n";
@@ -420,7 +423,7 @@ void sweepChart(std::string& out, const SweepReport& s, std::size_t index) {
   out += "<text x=\"" + px(ml + pw / 2) + "\" y=\"" + px(height - 8) + "\" text-anchor=\"middle\" font-size=\"12\">" +
          escapeHtml(s.parameter) + "</text>";
   out += "<text transform=\"translate(" + px(16) + " " + px(mt + ph / 2) +
-         ") rotate(-90)\" text-anchor=\"middle\" font-size=\"12\">accuracy [%]</text>\n</g>\n";
+         ") rotate(-90)\" text-anchor=\"middle\" font-size=\"12\">" + escapeHtml(s.metric.empty() ? std::string("accuracy") : s.metric) + " [%]</text>\n</g>\n";
   // The chosen value.
   if (s.chosen && std::isfinite(*s.chosen)) {
     const double x = sx(*s.chosen);

@@ -212,8 +212,10 @@ class RegistryJobControl final : public JobControl {
     try {
       registry_.updateJob(job_id_, fraction, stage);
     } catch (const std::exception& e) {
-      // Not running (any more): the job's final state is written by runTrainingJob.
-      spdlog::debug("job {}: progress not recorded: {}", job_id_, e.what());
+      // Not running any more: ended from elsewhere (e.g. CancelJob of another trainer on the
+      // same registry). Stop working on it at the next checkpoint.
+      spdlog::info("job {}: ended elsewhere, stopping: {}", job_id_, e.what());
+      ended_elsewhere_.store(true);
     }
   }
 
@@ -226,10 +228,11 @@ class RegistryJobControl final : public JobControl {
     }
   }
 
-  bool cancelled() const override { return cancel_.load(); }
+  bool cancelled() const override { return cancel_.load() || ended_elsewhere_.load(); }
 
  private:
   static constexpr auto kMinInterval = std::chrono::milliseconds(200);
+  std::atomic<bool> ended_elsewhere_{false};
   Registry& registry_;
   std::int64_t job_id_;
   const std::atomic<bool>& cancel_;
@@ -328,7 +331,7 @@ class TrainerService final : public pb::Trainer::Service {
       const std::string spec_json = toJson(spec);
       const std::lock_guard lock(s_.mu);  // a job queued after shutdown began would never run
       if (s_.stopping) return shuttingDown();
-      const std::int64_t id = s_.registry->createJob("train", spec_json);
+      const std::int64_t id = s_.registry->createJob("train", spec_json, registry::currentProcessOwner());
       s_.queue.push_back(id);
       s_.queue_cv.notify_one();
       spdlog::info("StartTraining: job {} queued ({} ahead)", id, s_.queue.size() - 1 + (s_.current ? 1 : 0));
@@ -402,6 +405,7 @@ class TrainerService final : public pb::Trainer::Service {
         }
       }
       if (finish_now) {
+        // Another process's job: its trainer sees the row end at its next progress report.
         s_.registry->finishJob(id, JobState::kCancelled, reason);
       } else {
         s_.registry->appendJobLog(id, "cancel requested (" + reason + ")");
@@ -561,7 +565,7 @@ struct TrainerServer::Impl {
       if (job && !registry::isFinal(job->state)) {
         const std::string reason = failure.empty() ? "cep: the training job ended without a final state" : failure;
         spdlog::error("job {}: {}", id, reason);
-        reg.finishJob(id, shared.cancel_current ? JobState::kCancelled : JobState::kFailed, reason);
+        reg.finishJobIfActive(id, shared.cancel_current ? JobState::kCancelled : JobState::kFailed, reason);
       } else if (!failure.empty()) {
         spdlog::error("job {}: {}", id, failure);
       }
@@ -679,7 +683,7 @@ void TrainerServer::shutdown() {
   if (d.worker.joinable()) d.worker.join();
   for (const std::int64_t id : queued) {
     try {
-      s.registry->finishJob(id, JobState::kInterrupted, "trainer shut down before the job started");
+      s.registry->finishJobIfActive(id, JobState::kInterrupted, "trainer shut down before the job started");
     } catch (const std::exception& e) {
       spdlog::warn("job {}: {}", id, e.what());
     }

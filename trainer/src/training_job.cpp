@@ -199,6 +199,7 @@ GridReport gridReport(const std::string& title, const GridResult& g, std::span<c
     for (std::size_t j = 0; j < g.log2_gamma.size(); ++j) row.push_back(g.cells[i * g.log2_gamma.size() + j].confusion.meanRecall(scored));
     r.accuracy.push_back(row);
   }
+  r.metric = "mean class recall";
   r.best_c = g.best / g.log2_gamma.size();
   r.best_gamma = g.best % g.log2_gamma.size();
   return r;
@@ -439,6 +440,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
   phases.report("labelling", 0.0, "labelling " + std::to_string(prep.inputs.size()) + " recordings");
   const LabellingConfig lc = labellingConfig(spec, prep, spec.features);
   Labelling labelling = labelRecordings(prep.inputs, lc, [&](std::size_t done, std::size_t total) {
+    phases.checkCancelled();  // a throw here stops the remaining recordings
     phases.report("labelling", static_cast<double>(done) / static_cast<double>(total),
                   "labelling " + std::to_string(done) + "/" + std::to_string(total));
   });
@@ -472,8 +474,9 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
   normalizer.apply(scaled);
   const SvmParams base = baseParams(spec, set);
   // Classes too small to estimate a recall (a handful of windows) do not steer the selection.
-  const std::vector<int> scored = classesWithAtLeast(
+  std::vector<int> scored = classesWithAtLeast(
       set.y, std::max<std::size_t>(2 * static_cast<std::size_t>(spec.folds), set.size() / 50));
+  if (scored.size() < 2) scored = class_ids;  // tiny data: every class counts
   std::string scored_names;
   for (int c : scored) scored_names += (scored_names.empty() ? "" : ", ") + className(c);
   control.log("selection metric: mean recall over " + scored_names);
@@ -565,26 +568,45 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
       const Point& pt = points[i];
       phases.report("analysis", static_cast<double>(i) / static_cast<double>(steps),
                     "sweep " + pt.parameter + " = " + fixed(pt.value, 0));
-      LabellingConfig slc = labellingConfig(spec, prep, pt.config);
-      const Labelling sl = labelRecordings(prep.inputs, slc);
-      FeatureMatrix sx = sl.set.x;
-      Normalizer::fit(sx).apply(sx);
-      const std::vector<int> fold = foldsFor(spec.select_by, sl.set, spec.folds, spec.seed);
-      GridOptions go;
-      go.threads = spec.threads;
-      go.cancelled = cancelled;
-      go.selection_classes = scored;
-      const GridResult g = gridSearch(sx, sl.set.y, fold, best_c, best_g, baseParams(spec, sl.set), go);
-      const double recall = g.bestCell().confusion.meanRecall(scored);
+      double recall = std::nan("");
+      double accuracy = std::nan("");
+      std::size_t windows = 0;
+      std::string error;
+      try {
+        LabellingConfig slc = labellingConfig(spec, prep, pt.config);
+        const Labelling sl = labelRecordings(prep.inputs, slc);
+        windows = sl.set.size();
+        FeatureMatrix sx = sl.set.x;
+        Normalizer::fit(sx).apply(sx);
+        const std::vector<int> fold = foldsFor(spec.select_by, sl.set, spec.folds, spec.seed);
+        GridOptions go;
+        go.threads = spec.threads;
+        go.cancelled = cancelled;
+        go.selection_classes = scored;
+        const GridResult g = gridSearch(sx, sl.set.y, fold, best_c, best_g, baseParams(spec, sl.set), go);
+        recall = g.bestCell().confusion.meanRecall(scored);
+        accuracy = g.bestCell().confusion.accuracy();
+      } catch (const JobCancelled&) {
+        throw;
+      } catch (const std::exception& e) {
+        // One point that cannot be cross-validated (e.g. too few recordings with windows at
+        // this N) is recorded as not evaluated; it does not throw the finished model away.
+        error = e.what();
+        control.log("sweep " + pt.parameter + " = " + fixed(pt.value, 0) + " not evaluated: " + error);
+      }
       SweepReport& sr = by_parameter[pt.parameter];
       sr.parameter = pt.parameter;
+      sr.metric = "mean class recall";
       sr.values.push_back(pt.value);
       sr.accuracy.push_back(recall);
       if (pt.parameter[0] == 'N') sr.chosen = static_cast<double>(spec.features.window);
       if (pt.parameter[0] == 'k') sr.chosen = static_cast<double>(spec.features.lag);
       if (pt.parameter[0] == 'o') sr.chosen = spec.features.omega_max_hz;
-      sweep_json.push_back({{"parameter", pt.parameter}, {"value", pt.value}, {"mean_recall", recall},
-                            {"accuracy", g.bestCell().confusion.accuracy()}, {"windows", sl.set.size()}});
+      json point = {{"parameter", pt.parameter}, {"value", pt.value}, {"windows", windows}};
+      point["mean_recall"] = std::isnan(recall) ? json(nullptr) : json(recall);
+      point["accuracy"] = std::isnan(accuracy) ? json(nullptr) : json(accuracy);
+      if (!error.empty()) point["error"] = error;
+      sweep_json.push_back(point);
     }
     for (auto& [name, sr] : by_parameter) sweeps.push_back(sr);
     analysis["sweep"] = {{"cv", std::string(toString(spec.select_by))}, {"folds", spec.folds},
@@ -736,6 +758,17 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
 
 namespace {
 
+/// Ends a job that may already have been ended elsewhere (another process cancelled it, a
+/// restart marked it interrupted): never throws, so the caller's error path stays intact.
+void endJob(registry::Registry& registry, std::int64_t job_id, registry::JobState state, const std::string& reason) {
+  try {
+    registry.finishJobIfActive(job_id, state, reason);
+  } catch (const std::exception&) {
+    // The job row could not be updated (it ended meanwhile, or the database is busy); the
+    // next trainer start marks a job left running as interrupted.
+  }
+}
+
 /// Grouped-CV mean recall stored with a model, if any.
 std::optional<double> groupedRecall(const std::string& metrics_json) {
   const json m = json::parse(metrics_json, nullptr, false);
@@ -750,7 +783,8 @@ std::optional<double> groupedRecall(const std::string& metrics_json) {
 std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::int64_t job_id, JobControl& control) {
   const auto job = registry.job(job_id);
   if (!job) throw registry::RegistryError("training job " + std::to_string(job_id) + " does not exist");
-  if (job->state == registry::JobState::kQueued) registry.startJob(job_id);
+  if (registry::isFinal(job->state)) return std::nullopt;  // e.g. cancelled while queued
+  if (job->state == registry::JobState::kQueued) registry.startJob(job_id, registry::currentProcessOwner());
   try {
     const TrainingSpec spec = parseTrainingSpec(job->spec_json);
     control.log("spec: " + toJson(spec));
@@ -809,37 +843,46 @@ std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::in
     nm.artifact = serializeArtifact(outcome.artifact);
     nm.report_html = outcome.report_html;
     nm.job_id = job_id;
+    // Auto-activation is decided now and carried out inside the publish transaction (only if
+    // the active model is still the one compared), so the job's final state comes last.
     const auto active_before = registry.activeModel();
-    const std::int64_t version = registry.publishModel(nm);
-    control.log("published model version " + std::to_string(version) + " (staged)");
-    if (spec.auto_activate_margin) try {
+    std::string decision;
+    if (spec.auto_activate_margin) {
       const double mine = outcome.selected.kind == CvKind::kGroupedByRecording ? outcome.selected.mean_recall
                                                                                 : outcome.other.mean_recall;
       const std::optional<double> theirs = active_before ? groupedRecall(active_before->metrics_json) : std::nullopt;
-      if (!active_before || !theirs || mine >= *theirs + *spec.auto_activate_margin) {
+      if (active_before && active_before->method != nm.method) {
+        decision = "not activated: the active model v" + std::to_string(active_before->version) + " is " +
+                   active_before->method + ", this one " + nm.method + "; their CV figures are not comparable";
+      } else if (!active_before || !theirs || mine >= *theirs + *spec.auto_activate_margin) {
         const std::string why = active_before
                                     ? "auto: grouped CV mean recall " + fixed(100 * mine, 2) + " % vs " +
                                           (theirs ? fixed(100 * *theirs, 2) + " %" : std::string("unknown")) +
                                           " of v" + std::to_string(active_before->version) + " (margin " +
                                           fixed(100 * *spec.auto_activate_margin, 2) + " points)"
                                     : "auto: first model";
-        registry.activateModel(version, spec.actor, why);
-        control.log("activated version " + std::to_string(version) + ": " + why);
+        nm.activate = registry::NewModel::Activation{
+            spec.actor, why, active_before ? std::optional<std::int64_t>(active_before->version) : std::nullopt};
+        decision = "activated: " + why;
       } else {
-        control.log("not activated: grouped CV mean recall " + fixed(100 * mine, 2) + " % does not beat v" +
-                    std::to_string(active_before->version) + "'s " + fixed(100 * *theirs, 2) + " % by the margin");
+        decision = "not activated: grouped CV mean recall " + fixed(100 * mine, 2) + " % does not beat v" +
+                   std::to_string(active_before->version) + "'s " + fixed(100 * *theirs, 2) + " % by the margin";
       }
-    } catch (const std::exception& e) {
-      // The model is published; a failed activation leaves it staged and the job succeeded.
-      control.log(std::string("auto-activation failed, model stays staged: ") + e.what());
+    }
+    if (control.cancelled()) throw JobCancelled("training job cancelled");
+    if (!decision.empty()) control.log(decision);
+    control.log("publishing");
+    const std::int64_t version = registry.publishModel(nm);
+    const auto published = registry.model(version);
+    if (nm.activate && published && published->status != registry::ModelStatus::kActive) {
+      control.log("the active model changed while publishing; version " + std::to_string(version) + " stays staged");
     }
     return version;
   } catch (const JobCancelled& e) {
-    registry.finishJob(job_id, registry::JobState::kCancelled, e.what());
+    endJob(registry, job_id, registry::JobState::kCancelled, e.what());
     return std::nullopt;
   } catch (const std::exception& e) {
-    const auto now = registry.job(job_id);
-    if (now && !registry::isFinal(now->state)) registry.finishJob(job_id, registry::JobState::kFailed, e.what());
+    endJob(registry, job_id, registry::JobState::kFailed, e.what());
     return std::nullopt;
   }
 }

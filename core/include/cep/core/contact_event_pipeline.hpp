@@ -65,7 +65,9 @@ class PipelineModel {
 struct PipelineStep {
   double t = 0.0;                 ///< frame time [s]
   bool window_ready = false;      ///< the feature window is full
-  bool detected = false;          ///< the contact event detector flagged this frame
+  /// The contact event detector flagged this frame, or flagged one of the previous
+  /// merge_gap − 1 frames (the online hold, see ContactEventPipeline).
+  bool detected = false;
   bool classified = false;        ///< the SVM ran on this frame
   double distance = 0.0;          ///< DBM distance d_t (0 for TBM)
   ContactClass verdict = ContactClass::kNone;
@@ -74,6 +76,15 @@ struct PipelineStep {
 };
 
 /// One robot stream's pipeline. Not thread-safe; one per stream.
+///
+/// Online hold: offline, the training events are runs of detector flags with gaps shorter
+/// than the artifact's `merge_gap` bridged (eventsFromFlags), and the classifier is trained
+/// on every window of those events. Online, a detector's flag is therefore held for
+/// merge_gap − 1 frames after its last flagged frame, so a flag that drops out inside a
+/// contact for less than merge_gap samples does not turn the verdict to `none`; every gap
+/// the offline grouping bridges is bridged online too (the hold also extends the end of an
+/// event by up to merge_gap − 1 frames, which the offline events do not include). TBM and
+/// DBM flags are held independently; merge_gap 0 or 1 means no hold.
 class ContactEventPipeline {
  public:
   /// `stream` is the channel set the robot stream provides; a stream lacking a channel the
@@ -93,6 +104,10 @@ class ContactEventPipeline {
   /// Re-arms the reaction policy only (an operator's explicit resume after a stop); the
   /// feature window and reference alignment are kept.
   void resumeReactions() noexcept { policy_.reset(); }
+  /// Overrides the online hold (default: the artifact's merge_gap − 1 frames; 0 = none), e.g.
+  /// to measure its effect. Takes effect from the next frame.
+  void setHoldFrames(std::size_t frames) noexcept { hold_ = frames; }
+  std::size_t holdFrames() const noexcept { return hold_; }
 
   const PipelineModel& model() const noexcept { return *model_; }
   const PipelineStep& last() const noexcept { return step_; }
@@ -107,6 +122,10 @@ class ContactEventPipeline {
   ReactionPolicy policy_;
   PipelineStep step_;
   bool started_ = false;
+  std::size_t hold_ = 0;             // frames a flag is held after the last flagged frame
+  std::size_t tbm_since_ = kNever;   // frames since the last TBM flag (kNever: none yet)
+  std::size_t dbm_since_ = kNever;   // frames since the last DBM flag
+  static constexpr std::size_t kNever = static_cast<std::size_t>(-1);
   double t0_ = 0.0;
   double last_t_ = 0.0;
 };

@@ -60,7 +60,7 @@ struct ImportResult {
 };
 
 /// Life cycle of a job: queued -> running -> succeeded | failed | cancelled; a job that was
-/// queued or running when its trainer died becomes interrupted (markInterruptedJobs()).
+/// queued or running when its owning process died becomes interrupted (markInterruptedJobs()).
 enum class JobState : std::uint8_t { kQueued, kRunning, kSucceeded, kFailed, kCancelled, kInterrupted };
 /// "queued", "running", "succeeded", "failed", "cancelled", "interrupted".
 std::string_view toString(JobState s) noexcept;
@@ -78,7 +78,15 @@ struct JobInfo {
   std::string error;             ///< reason for failed / cancelled / interrupted, else ""
   std::string created_at, started_at, finished_at;  ///< UTC ISO 8601, "" if not yet
   std::optional<std::int64_t> model_version;        ///< the model the job published
+  /// "<hostname>:<pid>" of the process that owns the job (currentProcessOwner()); "" if unknown
+  /// (legacy jobs, or created and started without an owner).
+  std::string owner;
 };
+
+/// "<hostname>:<pid>" of the calling process (gethostname(), getpid()): the owner a process
+/// records on the jobs it creates or runs, so that markInterruptedJobs() in another process can
+/// tell whether they are still alive.
+std::string currentProcessOwner();
 
 /// staged (published, not serving) -> active (the one model servers serve) -> retired.
 enum class ModelStatus : std::uint8_t { kStaged, kActive, kRetired };
@@ -97,6 +105,13 @@ struct NewModel {
   std::string artifact;          ///< serialised ModelArtifact bytes (non-empty)
   std::string report_html;       ///< self-contained HTML report ("" if none)
   std::optional<std::int64_t> job_id;  ///< the job that trained it; it becomes succeeded in the same transaction
+  /// Activation of the new model as part of its publication.
+  struct Activation {
+    std::string actor;           ///< audit row actor ("auto", "cli:user", ...)
+    std::string reason;          ///< audit row reason
+    std::optional<std::int64_t> expected_active;  ///< the active version it assumes (nullopt = none active)
+  };
+  std::optional<Activation> activate;  ///< activate in the same transaction if the active model is still `expected_active` (nullopt = none active); otherwise the new model stays staged
 };
 
 struct ModelInfo {
@@ -129,8 +144,9 @@ struct AuditEntry {
 struct RegistryOptions {
   int busy_timeout_ms = 10000;   ///< how long a writer waits for another writer's lock [ms]
   /// Test seam for fault injection: called inside multi-step transactions at named points
-  /// ("publish:model_row", "publish:before_commit", "activate:before_commit",
-  /// "rollback:before_commit", "import:before_commit"). It runs on the calling thread with the
+  /// ("publish:model_row", "publish:activate" (only when the publish activates the model),
+  /// "publish:before_commit", "activate:before_commit", "rollback:before_commit",
+  /// "import:before_commit"). It runs on the calling thread with the
   /// object's mutex held and the write transaction open: an exception from it rolls the
   /// transaction back and propagates; it may use other Registry objects, not this one.
   /// Empty in production.
@@ -140,10 +156,11 @@ struct RegistryOptions {
 class Registry {
  public:
   /// Schema version this build creates and migrates to (PRAGMA user_version).
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   /// Opens (creating the file and parent directories if needed) and migrates the schema to
-  /// kSchemaVersion in one transaction. ":memory:" gives a private in-memory registry (tests).
+  /// kSchemaVersion in one transaction (all pending steps, e.g. 1 -> 2, or none of them; stored
+  /// data is kept). ":memory:" gives a private in-memory registry (tests).
   /// Enables WAL (file databases, synchronous=FULL), foreign keys and the busy timeout. Opening a
   /// database already at kSchemaVersion takes no write lock, so it works while another connection
   /// writes. Throws RegistryError naming the path when the file is not an SQLite database, its
@@ -164,11 +181,14 @@ class Registry {
   // --- Recordings ---------------------------------------------------------------------------
   /// Validates `csv` with the core reader (cep::parseRecordingCsv, source = name) and stores it
   /// with its metadata. The same bytes stored before (by sha256) give that recording back with
-  /// duplicate = true and write nothing (whatever `name` and `split` say). Throws RecordingError
-  /// (the reader's file:line: reason) for a malformed recording — also (line 0) for a metadata
-  /// `contacts` that is not a non-negative integer or a sample rate that cannot be determined
-  /// (one frame, no `sample_rate_hz`) —, InvalidArgument for an empty name, a split other than
-  /// "", "train", "test", or a name already used by different content; nothing is stored then.
+  /// duplicate = true and write nothing (whatever `name` and `split` say). The parse and the
+  /// sha256 run before the object's mutex is taken, so a large import does not block other calls
+  /// on the same object; the duplicate check is repeated inside the write transaction.
+  /// Throws RecordingError (the reader's file:line: reason) for a malformed recording — also
+  /// (line 0) for a metadata `contacts` that is not a non-negative integer or a sample rate that
+  /// cannot be determined (one frame, no `sample_rate_hz`) —, InvalidArgument for an empty
+  /// name, a split other than "", "train", "test", or a name already used by different content;
+  /// nothing is stored then.
   ImportResult importRecording(std::string_view csv, const std::string& name, const std::string& split = "");
   std::vector<RecordingInfo> listRecordings() const;            ///< by id
   std::optional<RecordingInfo> recording(std::int64_t id) const;
@@ -186,10 +206,13 @@ class Registry {
   std::vector<std::pair<std::string, std::int64_t>> taskReferences() const;  ///< by task
 
   // --- Jobs ----------------------------------------------------------------------------------
-  /// A new queued job; returns its id.
-  std::int64_t createJob(const std::string& kind, const std::string& spec_json);
-  /// queued -> running (sets started_at). RegistryError for another state or an unknown id.
-  void startJob(std::int64_t id);
+  /// A new queued job owned by `owner` (normally currentProcessOwner(); "" = unknown, treated as
+  /// dead by markInterruptedJobs()); returns its id.
+  std::int64_t createJob(const std::string& kind, const std::string& spec_json, const std::string& owner = "");
+  /// queued -> running (sets started_at); a non-empty `owner` replaces the stored one (the
+  /// process that runs the job takes it over), "" keeps it. RegistryError for another state or
+  /// an unknown id.
+  void startJob(std::int64_t id, const std::string& owner = "");
   /// Progress of a running job: progress clamped to [0, 1]. RegistryError if not running or
   /// unknown, InvalidArgument for a NaN progress.
   void updateJob(std::int64_t id, double progress, const std::string& stage);
@@ -200,22 +223,38 @@ class Registry {
   /// (succeeded is set only by publishModel() or finishJobSucceeded()). RegistryError for a job
   /// that is unknown or already final; InvalidArgument for another `final_state`.
   void finishJob(std::int64_t id, JobState final_state, const std::string& reason);
+  /// Like finishJob(), but idempotent: returns false and changes nothing when the job is already
+  /// final (e.g. it succeeded or was interrupted meanwhile), true when this call ended it.
+  /// RegistryError for an unknown job; InvalidArgument for a `final_state` other than failed,
+  /// cancelled or interrupted.
+  bool finishJobIfActive(std::int64_t id, JobState final_state, const std::string& reason);
   /// Ends a running job as succeeded without a model (analysis jobs), progress 1.
   /// RegistryError for an unknown job or one that is not running.
   void finishJobSucceeded(std::int64_t id);
   std::optional<JobInfo> job(std::int64_t id) const;
   std::vector<JobInfo> listJobs() const;  ///< by id
-  /// Marks every queued or running job interrupted with `reason` (a trainer calls this when it
-  /// starts: those jobs' process is gone). Returns how many.
+  /// In one transaction, marks interrupted with `reason` every queued or running job whose owner
+  /// is dead (a trainer calls this when it starts): the owner is "" (legacy / unknown), or it
+  /// names this host (gethostname()) and a process id for which kill(pid, 0) fails with ESRCH.
+  /// Jobs of live processes (including the caller's own) and of other hosts, and jobs whose owner
+  /// is not "<host>:<positive pid>", are left alone. Returns how many were marked.
+  /// Caveat (pid reuse): if the owner died and its pid was since reused by another live process,
+  /// the job is taken for live and stays queued/running until that process ends; likewise a
+  /// process in another pid namespace with the same hostname cannot be told apart. Such jobs can
+  /// be ended explicitly with finishJob() / finishJobIfActive().
   int markInterruptedJobs(const std::string& reason);
 
   // --- Models --------------------------------------------------------------------------------
   /// In one transaction: the next version, status staged, parent = the active version, the
-  /// training recordings with their sha256, artifact and report; if job_id is set that job must
-  /// be running and becomes succeeded with this model_version and progress 1. Returns the
-  /// version. Throws InvalidArgument (empty artifact, unknown method, unknown or repeated
-  /// recording, params/metrics/analysis not a JSON object) or RegistryError (job unknown or not
-  /// running, SQLite error); nothing is stored then.
+  /// training recordings with their sha256, artifact and report; if `activate` is set and the
+  /// active version equals activate->expected_active, the active model (if any) is retired, the
+  /// new one becomes active and an audit row "activate" (from the parent, actor, reason) is
+  /// written — otherwise the new model stays staged and no audit row is written; if job_id is
+  /// set that job must be running and becomes succeeded with this model_version and progress 1
+  /// (so a job is never seen succeeded before its model's activation). Returns the version
+  /// (model(version)->status tells whether it was activated). Throws InvalidArgument (empty
+  /// artifact, unknown method, unknown or repeated recording, params/metrics/analysis not a JSON
+  /// object) or RegistryError (job unknown or not running, SQLite error); nothing is stored then.
   std::int64_t publishModel(const NewModel& model);
   std::optional<ModelInfo> model(std::int64_t version) const;
   std::vector<ModelInfo> listModels() const;      ///< by version

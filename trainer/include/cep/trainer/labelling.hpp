@@ -96,7 +96,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
 
 /// The thesis' review step for recordings without ground truth: the segments the detector
 /// found, as CSV rows `recording,event,begin_sample,end_sample,begin_s,end_s,label` (label =
-/// the recording's class, to be corrected by a person; `none` drops a false detection).
+/// the recording's class, to be corrected by a person; `none` makes it a false detection, trained as `none`).
 std::string segmentsCsv(const Labelling& labelling, std::span<const LabellingInput> inputs);
 
 /// Parses a corrected segments file (segmentsCsv() format). Throws InvalidArgument naming the

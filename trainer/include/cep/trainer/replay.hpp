@@ -6,6 +6,7 @@
 /// collisions).
 
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -33,6 +34,8 @@ struct ReplayOptions {
   /// is re-armed (an operator's resume), letting every event be scored on its own.
   bool resume_after_events = true;
   unsigned threads = 0;                ///< recordings replayed in parallel (0 = all cores)
+  /// Online hold of the detector flags [frames]; nullopt = the pipeline's default (merge_gap − 1).
+  std::optional<std::size_t> hold_frames;
 };
 
 /// Replays every input that has ground truth (inputs without label/event columns are skipped)

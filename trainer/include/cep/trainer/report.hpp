@@ -30,6 +30,7 @@ struct GridReport {
   std::vector<double> log2_gamma;
   std::vector<std::vector<double>> accuracy;       ///< [0, 1]; NaN = not evaluated
   std::size_t best_c = 0, best_gamma = 0;          ///< indices of the chosen cell (marked)
+  std::string metric = "accuracy";                 ///< what the values are, for captions ("mean class recall")
 };
 
 /// One parameter sweep: accuracy against a parameter's value (thesis Fig. 3.3).
@@ -38,6 +39,7 @@ struct SweepReport {
   std::vector<double> values;
   std::vector<double> accuracy;                    ///< [0, 1], one per value
   std::optional<double> chosen;                    ///< value used by the model (marked)
+  std::string metric = "accuracy";                 ///< what the values are, for the axis label
 };
 
 /// A feature ranking (thesis Fig. 3.5, 3.6): the top features with their scores.

@@ -52,7 +52,9 @@ struct TrainingSpec {
   std::uint64_t seed = 1;               ///< fold assignment, subsampling
   unsigned threads = 0;                 ///< worker threads for CV (0 = all cores)
   bool analysis = false;                ///< parameter sweep of N, kappa, omega_max and MRMR/ReliefF rankings
-  std::optional<double> auto_activate_margin;  ///< activate when grouped-CV mean recall beats the active model's by this much
+  /// Activate when the grouped-CV mean recall beats the active model's by this much (only against
+  /// an active model of the same method: the class sets differ between methods).
+  std::optional<double> auto_activate_margin;
   std::string actor = "trainer";        ///< recorded in the audit log on auto-activation
   std::string reviewed_segments_csv;    ///< corrected `cep-trainer segments` output (TBM review step), "" = none
 
