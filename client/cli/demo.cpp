@@ -47,13 +47,7 @@ std::vector<Sample> loadSamples(const std::filesystem::path& dir) {
 
 ChannelSet commonChannels(const std::vector<const Recording*>& recs) {
   ChannelSet c = ChannelSet::all();
-  for (const Recording* r : recs) {
-    c.position = c.position && r->channels.position;
-    c.orientation = c.orientation && r->channels.orientation;
-    c.tau &= r->channels.tau;
-    c.wrench &= r->channels.wrench;
-    c.joint &= r->channels.joint;
-  }
+  for (const Recording* r : recs) c = c.common(r->channels);
   return c;
 }
 

@@ -129,6 +129,28 @@ TEST(ChannelSet, CoversIsTheSubsetRelation) {
   }
 }
 
+TEST(ChannelSet, CommonIsTheIntersection) {
+  ChannelSet a = ChannelSet::all();
+  a.orientation = false;
+  a.tau.reset(6);
+  a.wrench.reset();
+  ChannelSet b;
+  b.position = b.orientation = true;
+  b.tau.set(0).set(6);
+  b.wrench.set(2);
+  b.joint.set(3);
+  const ChannelSet c = a.common(b);
+  EXPECT_TRUE(c.position);
+  EXPECT_FALSE(c.orientation);
+  EXPECT_EQ(c.tau.to_ulong(), 0b0000001u);
+  EXPECT_TRUE(c.wrench.none());
+  EXPECT_EQ(c.joint.to_ulong(), 0b0001000u);
+  EXPECT_EQ(b.common(a), c);
+  EXPECT_TRUE(a.covers(c));
+  EXPECT_TRUE(b.covers(c));
+  EXPECT_EQ(ChannelSet::all().common(b), b);
+}
+
 TEST(ValidateFrame, AcceptsFiniteFrameWithUnitQuaternion) {
   Frame f;
   f.t = 1.5;

@@ -286,11 +286,7 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
   ChannelSet channels = ChannelSet::all();
   for (std::size_t i = 0; i < files.size(); ++i) {
     inputs.push_back({files[i].stem().string(), &recs[i], nullptr});
-    channels.position = channels.position && recs[i].channels.position;
-    channels.orientation = channels.orientation && recs[i].channels.orientation;
-    channels.tau &= recs[i].channels.tau;
-    channels.wrench &= recs[i].channels.wrench;
-    channels.joint &= recs[i].channels.joint;
+    channels = channels.common(recs[i].channels);
   }
   LabellingConfig lc;
   lc.method = DetectionMethod::kTbm;

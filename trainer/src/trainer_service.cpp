@@ -289,7 +289,9 @@ class TrainerService final : public pb::Trainer::Service {
       };
       if (header.total_bytes() > limit) return tooLarge(header.total_bytes());
       std::string csv;
-      csv.reserve(static_cast<std::size_t>(header.total_bytes()));
+      // The declared size is only a hint: reserve at most 4 MiB up front, so a few headers
+      // announcing huge uploads cannot claim memory before any data arrives.
+      csv.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(header.total_bytes(), 4u << 20)));
       while (reader->Read(&chunk)) {
         if (chunk.payload_case() == pb::UploadRecordingChunk::kHeader) {
           return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': a second header chunk");

@@ -99,14 +99,7 @@ class Phases {
 
 ChannelSet commonChannels(std::span<const TrainingRecording> recs) {
   ChannelSet c = ChannelSet::all();
-  for (const auto& r : recs) {
-    const ChannelSet& s = r.recording->channels;
-    c.position = c.position && s.position;
-    c.orientation = c.orientation && s.orientation;
-    c.tau &= s.tau;
-    c.wrench &= s.wrench;
-    c.joint &= s.joint;
-  }
+  for (const auto& r : recs) c = c.common(r.recording->channels);
   return c;
 }
 

@@ -68,6 +68,16 @@ struct ChannelSet {
   std::vector<std::string> columnNames() const;
   /// Comma-separated column names of channels in `needed` that are absent here; empty if none.
   std::string missing(const ChannelSet& needed) const;
+  /// The channels present both here and in `other` (what one model over both can use).
+  ChannelSet common(const ChannelSet& other) const noexcept {
+    ChannelSet c;
+    c.position = position && other.position;
+    c.orientation = orientation && other.orientation;
+    c.tau = tau & other.tau;
+    c.wrench = wrench & other.wrench;
+    c.joint = joint & other.joint;
+    return c;
+  }
 
   bool operator==(const ChannelSet&) const = default;
 };
