@@ -402,6 +402,23 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     out << "  task and control events: " << tc_ok << '/' << tc_n << " = " << percent(static_cast<double>(tc_ok) / static_cast<double>(tc_n)) << '\n';
     j["task_control_event_accuracy"] = static_cast<double>(tc_ok) / static_cast<double>(tc_n);
   }
+  // Diagnostic beside the strict metric: the first non-none verdict alone (the decision the
+  // reaction follows), comparable with an event-level single-threshold rule.
+  out << "  first verdict right:";
+  std::size_t first_ok_tc = 0, first_n_tc = 0;
+  for (ContactClass c : kAllContactClasses) {
+    std::size_t ok = 0, n = 0;
+    for (const auto& e : all.events) {
+      if (e.truth != c) continue;
+      ++n;
+      ok += e.first_verdict == c ? 1 : 0;
+    }
+    if (n == 0) continue;
+    if (c == ContactClass::kTaskContact || c == ContactClass::kControlContact) first_ok_tc += ok, first_n_tc += n;
+    out << ' ' << toString(c) << ' ' << ok << '/' << n;
+    j["events"][std::string(toString(c))]["first_verdict_correct"] = ok;
+  }
+  out << '\n';
   out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
   out << "  median latency (onset > 1 N to first correct verdict / stop):";
   for (const auto& [name, e] : j["events"].items()) {
