@@ -83,6 +83,7 @@ add_executable(cep_trainer_tests
   trainer/report_test.cpp
   trainer/training_job_test.cpp
   trainer/replay_test.cpp
+  trainer/registry_job_control_test.cpp
 )
 target_include_directories(cep_trainer_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_trainer_tests PRIVATE cep::trainer cep::registry cep::core GTest::gtest GTest::gtest_main

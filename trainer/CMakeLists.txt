@@ -9,6 +9,7 @@ add_library(cep_trainer STATIC
   src/report.cpp
   src/training_job.cpp
   src/replay.cpp
+  src/registry_job_control.cpp
 )
 add_library(cep::trainer ALIAS cep_trainer)
 target_include_directories(cep_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

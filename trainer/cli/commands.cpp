@@ -24,6 +24,7 @@
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
 #include "cep/trainer/labelling.hpp"
+#include "cep/trainer/registry_job_control.hpp"
 #include "cep/trainer/replay.hpp"
 
 namespace cep::trainer::cli {
@@ -83,25 +84,27 @@ std::string percent(double v, int digits = 2) {
   return s.str();
 }
 
-/// Progress on a terminal (one redrawn bar) or as plain lines (logs, CI), plus the registry.
-class CliJobControl final : public JobControl {
+/// Set from the SIGINT/SIGTERM handler (a lock-free atomic is async-signal-safe): the job
+/// stops at its next checkpoint and ends cancelled.
+std::atomic<bool> g_interrupted{false};
+static_assert(std::atomic<bool>::is_always_lock_free);
+
+extern "C" void onInterrupt(int) { g_interrupted.store(true); }
+
+/// The job's registry row (RegistryJobControl) plus progress on a terminal (one redrawn bar)
+/// or as plain lines (logs, CI).
+class CliJobControl final : public RegistryJobControl {
  public:
   CliJobControl(registry::Registry& reg, std::int64_t job, bool quiet)
-      : registry_(reg), job_(job), quiet_(quiet), tty_(isatty(fileno(stderr)) != 0) {}
-  ~CliJobControl() override { finishBar(); }
+      : RegistryJobControl(reg, job, g_interrupted), quiet_(quiet), tty_(isatty(fileno(stderr)) != 0) {}
+  ~CliJobControl() override {
+    if (bar_shown_) std::fprintf(stderr, "\n");
+  }
 
-  void progress(double fraction, const std::string& stage) override {
-    std::lock_guard lock(mutex_);
-    const auto now = Clock::now();
-    if (now - last_db_ > std::chrono::milliseconds(200) || fraction >= 1.0) {
-      try {
-        registry_.updateJob(job_, fraction, stage);
-      } catch (const std::exception&) {
-        ended_elsewhere_ = true;  // cancelled from elsewhere (CancelJob on the same registry): stop
-      }
-      last_db_ = now;
-    }
+ private:
+  void onProgress(double fraction, const std::string& stage) override {
     if (quiet_) return;
+    const auto now = Clock::now();
     if (tty_) {
       if (now - last_draw_ < std::chrono::milliseconds(100) && fraction < 1.0) return;
       last_draw_ = now;
@@ -119,37 +122,18 @@ class CliJobControl final : public JobControl {
       std::fprintf(stderr, "progress %5.1f %% %s\n", 100.0 * fraction, stage.c_str());
     }
   }
-  void log(const std::string& line) override {
-    std::lock_guard lock(mutex_);
-    try {
-      registry_.appendJobLog(job_, line);
-    } catch (const std::exception&) {
-    }
+  void onLog(const std::string& line, bool /*recorded*/) override {
     if (quiet_) return;
     if (bar_shown_) std::fprintf(stderr, "\r%*s\r", 90, "");
     std::fprintf(stderr, "%s\n", line.c_str());
     bar_shown_ = false;
   }
-  bool cancelled() const override { return interrupted_ != 0 || ended_elsewhere_.load(); }
-  /// Set from the SIGINT/SIGTERM handler: the job stops at its next checkpoint, ends cancelled.
-  static inline volatile std::sig_atomic_t interrupted_ = 0;
 
- private:
-  void finishBar() {
-    if (bar_shown_) std::fprintf(stderr, "\n");
-    bar_shown_ = false;
-  }
-  registry::Registry& registry_;
-  std::int64_t job_;
   bool quiet_, tty_;
-  std::mutex mutex_;
-  Clock::time_point last_db_{}, last_draw_{};
+  Clock::time_point last_draw_{};
   int last_step_ = -1;
   bool bar_shown_ = false;
-  std::atomic<bool> ended_elsewhere_{false};
 };
-
-extern "C" void onInterrupt(int) { CliJobControl::interrupted_ = 1; }
 
 void printConfusion(const json& cv, std::ostream& out) {
   const auto& classes = cv["classes"];

@@ -1,5 +1,7 @@
 #include "cep/trainer/trainer_service.hpp"
 
+#include "cep/trainer/registry_job_control.hpp"
+
 #include <grpcpp/grpcpp.h>
 #include <pthread.h>
 #include <spdlog/spdlog.h>
@@ -192,54 +194,20 @@ grpc::Status shuttingDown() {
 
 // --- Job progress into the registry --------------------------------------------------------
 
-/// JobControl of the worker: progress (monotonic, at most 5 writes per second) and log lines
-/// go to the job's registry row; cancelled() reads the flag CancelJob and shutdown set.
-class RegistryJobControl final : public JobControl {
+/// The worker's JobControl: the registry row (RegistryJobControl) plus the server log;
+/// cancelled() also reads the flag CancelJob and shutdown set.
+class LoggedJobControl final : public RegistryJobControl {
  public:
-  RegistryJobControl(Registry& registry, std::int64_t job_id, const std::atomic<bool>& cancel)
-      : registry_(registry), job_id_(job_id), cancel_(cancel) {}
-
-  void progress(double fraction, const std::string& stage) override {
-    const std::lock_guard lock(mu_);
-    fraction = std::clamp(fraction, 0.0, 1.0);
-    // Overall progress never goes backwards, whatever the order CV workers report in.
-    fraction = std::max(fraction, fraction_);
-    fraction_ = fraction;
-    const auto now = Clock::now();
-    if (wrote_once_ && now - last_write_ < kMinInterval && fraction < 1.0) return;
-    wrote_once_ = true;
-    last_write_ = now;
-    try {
-      registry_.updateJob(job_id_, fraction, stage);
-    } catch (const std::exception& e) {
-      // Not running any more: ended from elsewhere (e.g. CancelJob of another trainer on the
-      // same registry). Stop working on it at the next checkpoint.
-      spdlog::info("job {}: ended elsewhere, stopping: {}", job_id_, e.what());
-      ended_elsewhere_.store(true);
-    }
-  }
-
-  void log(const std::string& line) override {
-    spdlog::info("job {}: {}", job_id_, line);
-    try {
-      registry_.appendJobLog(job_id_, line);
-    } catch (const std::exception& e) {
-      spdlog::warn("job {}: log line not recorded: {}", job_id_, e.what());
-    }
-  }
-
-  bool cancelled() const override { return cancel_.load() || ended_elsewhere_.load(); }
+  using RegistryJobControl::RegistryJobControl;
 
  private:
-  static constexpr auto kMinInterval = std::chrono::milliseconds(200);
-  std::atomic<bool> ended_elsewhere_{false};
-  Registry& registry_;
-  std::int64_t job_id_;
-  const std::atomic<bool>& cancel_;
-  std::mutex mu_;
-  double fraction_ = 0.0;
-  bool wrote_once_ = false;
-  Clock::time_point last_write_{};
+  void onLog(const std::string& line, bool recorded) override {
+    spdlog::info("job {}: {}", jobId(), line);
+    if (!recorded) spdlog::warn("job {}: log line not recorded in the registry", jobId());
+  }
+  void onEndedElsewhere(const std::string& why) override {
+    spdlog::info("job {}: ended elsewhere, stopping: {}", jobId(), why);
+  }
 };
 
 // --- State shared by the services and the worker -------------------------------------------
@@ -544,7 +512,7 @@ struct TrainerServer::Impl {
 
   void runJob(std::int64_t id) {
     Registry& reg = *shared.worker_registry;
-    RegistryJobControl control(reg, id, shared.cancel_current);
+    LoggedJobControl control(reg, id, shared.cancel_current);
     spdlog::info("job {}: started", id);
     const auto t0 = Clock::now();
     std::string failure;
