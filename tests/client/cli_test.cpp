@@ -1,7 +1,5 @@
 // End-to-end tests of build/bin/cep: run the real executable on real files.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -13,6 +11,7 @@
 #include "cep/core/changepoints.hpp"
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/recording_csv.hpp"
+#include "support/cli_run.hpp"
 
 namespace cep {
 namespace {
@@ -21,51 +20,20 @@ namespace fs = std::filesystem;
 
 const fs::path kSamples = fs::path(CEP_SOURCE_DIR) / "data" / "samples";
 
-struct CliRun {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using test::CliRun;
+using test::slurp;
+using test::splitCsv;
 
 class CliTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("cep_cli_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-  }
+  void SetUp() override { dir_ = test::freshTestDir("cep_cli_test"); }
   void TearDown() override { fs::remove_all(dir_); }
 
-  static std::string slurp(const fs::path& p) {
-    std::ifstream in(p);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-  }
-
-  CliRun cep(const std::string& args) const {
-    const fs::path out = dir_ / "stdout.txt";
-    const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd = std::string(CEP_BIN_DIR) + "/cep " + args + " >" + out.string() + " 2>" + err.string();
-    const int status = std::system(cmd.c_str());
-    CliRun r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
-  }
+  CliRun cep(const std::string& args) const { return test::runCli(fs::path(CEP_BIN_DIR) / "cep", args, dir_); }
 
   fs::path dir_;
 };
 
-std::vector<std::string> splitCsv(const std::string& line) {
-  std::vector<std::string> cells;
-  std::stringstream s(line);
-  std::string cell;
-  while (std::getline(s, cell, ',')) cells.push_back(cell);
-  return cells;
-}
 
 TEST_F(CliTest, FeaturesWritesOneExactRowPerFullWindow) {
   const fs::path rec_path = kSamples / "control_contact.csv";

@@ -1,8 +1,6 @@
 // End-to-end tests of build/bin/cep-trainer: run the real executable on recordings written to a
 // temporary directory and a real SQLite registry file, then check its output and the registry.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -17,6 +15,7 @@
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
+#include "support/cli_run.hpp"
 #include "trainer/trainer_test_data.hpp"
 
 namespace cep {
@@ -29,18 +28,9 @@ using nlohmann::json;
 const std::string kFast =
     " --folds 3 --log2-c 1,5 --log2-gamma -7,-3 --stride 6 --window 40 --kappa 5 --split all --threads 2 ";
 
-struct CliRun {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+using test::CliRun;
+using test::slurp;
+using test::splitCsv;
 
 void spit(const fs::path& p, const std::string& text) {
   std::ofstream f(p, std::ios::binary);
@@ -56,38 +46,18 @@ std::vector<std::string> lines(const std::string& text) {
   return v;
 }
 
-std::vector<std::string> splitCsv(const std::string& line) {
-  std::vector<std::string> cells;
-  std::stringstream s(line);
-  std::string cell;
-  while (std::getline(s, cell, ',')) cells.push_back(cell);
-  return cells;
-}
 
 class TrainerCliTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("cep_trainer_cli_test_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    dir_ = test::freshTestDir("cep_trainer_cli_test");
     db_ = dir_ / "registry.db";
   }
   void TearDown() override { fs::remove_all(dir_); }
 
   /// Runs cep-trainer with `args` (stdout and stderr to files, so stderr is not a terminal).
   CliRun trainer(const std::string& args) const {
-    const fs::path out = dir_ / "stdout.txt";
-    const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd =
-        std::string(CEP_BIN_DIR) + "/cep-trainer " + args + " >" + out.string() + " 2>" + err.string() + " </dev/null";
-    const int status = std::system(cmd.c_str());
-    CliRun r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = slurp(out);
-    r.err = slurp(err);
-    return r;
+    return test::runCli(fs::path(CEP_BIN_DIR) / "cep-trainer", args, dir_);
   }
   /// Same with `--registry db_` first.
   CliRun reg(const std::string& args) const { return trainer("--registry " + db_.string() + " " + args); }
