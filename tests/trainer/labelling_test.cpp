@@ -18,14 +18,7 @@ struct Fixture {
   LabellingConfig config;
 
   explicit Fixture(DetectionMethod method) {
-    for (auto& r : recs) inputs.push_back({r.name, &r.recording, nullptr});
-    for (auto& in : inputs) {
-      const auto ref = in.recording->meta("reference");
-      if (!ref) continue;
-      for (auto& r : recs) {
-        if (r.name == *ref) in.reference = &r.recording;
-      }
-    }
+    inputs = test::labellingInputs(recs);
     config.method = method;
     config.features.sample_rate_hz = 250.0;
     config.features.window = 40;

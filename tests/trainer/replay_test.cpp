@@ -9,13 +9,6 @@
 namespace cep::trainer {
 namespace {
 
-class NullControl final : public JobControl {
- public:
-  void progress(double, const std::string&) override {}
-  void log(const std::string&) override {}
-  bool cancelled() const override { return false; }
-};
-
 struct Trained {
   std::vector<test::NamedRecording> recs = test::trainerCollection(3);
   std::vector<LabellingInput> inputs;
@@ -24,24 +17,12 @@ struct Trained {
   explicit Trained(DetectionMethod method) {
     std::vector<TrainingRecording> in;
     for (auto& r : recs) in.push_back({0, r.name, &r.recording});
-    TrainingSpec s;
-    s.method = method;
-    s.features.window = 40;
-    s.features.lag = 5;
-    s.stride = 6;
-    s.merge_gap = 10;
-    s.folds = 3;
+    TrainingSpec s = test::smallSpec(method);
     s.log2_c = {3};
     s.log2_gamma = {-5};
-    s.split = "";
-    NullControl control;
+    test::RecordingControl control;
     model = std::make_shared<const PipelineModel>(train(s, in, control).artifact);
-    for (auto& r : recs) inputs.push_back({r.name, &r.recording, nullptr});
-    for (auto& i : inputs) {
-      for (auto& r : recs) {
-        if (i.recording->meta("reference") == r.name) i.reference = &r.recording;
-      }
-    }
+    inputs = test::labellingInputs(recs);
   }
 };
 

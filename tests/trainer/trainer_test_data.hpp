@@ -4,10 +4,13 @@
 /// the references of contact recordings of the same seed (so DBM distances are exactly the
 /// injected contacts), with the metadata the trainer reads (kind, task, reference, contacts).
 
+#include <mutex>
 #include <string>
 #include <vector>
 
 #include "cep/core/recording.hpp"
+#include "cep/trainer/labelling.hpp"
+#include "cep/trainer/training_job.hpp"
 #include "support/test_data.hpp"
 
 namespace cep::test {
@@ -49,5 +52,61 @@ inline std::vector<NamedRecording> trainerCollection(int tasks = 2, double durat
   }
   return out;
 }
+
+/// Labelling inputs for `recs`, each with the reference its metadata names (if among `recs`).
+inline std::vector<trainer::LabellingInput> labellingInputs(std::vector<NamedRecording>& recs) {
+  std::vector<trainer::LabellingInput> inputs;
+  for (auto& r : recs) inputs.push_back({r.name, &r.recording, nullptr});
+  for (auto& in : inputs) {
+    const auto ref = in.recording->meta("reference");
+    if (!ref) continue;
+    for (auto& r : recs) {
+      if (r.name == *ref) in.reference = &r.recording;
+    }
+  }
+  return inputs;
+}
+
+/// A fast training spec for trainerCollection(): a training takes about a second.
+inline trainer::TrainingSpec smallSpec(DetectionMethod m) {
+  trainer::TrainingSpec s;
+  s.method = m;
+  s.features.window = 40;
+  s.features.lag = 5;
+  s.stride = 6;
+  s.merge_gap = 10;
+  s.folds = 3;
+  s.log2_c = {1, 5};
+  s.log2_gamma = {-7, -3};
+  s.threads = 2;
+  s.split = "";
+  return s;
+}
+
+/// Records progress and log lines; cancels after `cancel_after` progress calls (0 = never).
+class RecordingControl final : public trainer::JobControl {
+ public:
+  explicit RecordingControl(int cancel_after = 0) : cancel_after_(cancel_after) {}
+  void progress(double fraction, const std::string& stage) override {
+    std::lock_guard lock(mutex_);
+    fractions.push_back(fraction);
+    stages.push_back(stage);
+  }
+  void log(const std::string& line) override {
+    std::lock_guard lock(mutex_);
+    lines.push_back(line);
+  }
+  bool cancelled() const override {
+    std::lock_guard lock(mutex_);
+    return cancel_after_ > 0 && static_cast<int>(fractions.size()) >= cancel_after_;
+  }
+  std::vector<double> fractions;
+  std::vector<std::string> stages;
+  std::vector<std::string> lines;
+
+ private:
+  int cancel_after_;
+  mutable std::mutex mutex_;
+};
 
 }  // namespace cep::test

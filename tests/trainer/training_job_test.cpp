@@ -18,47 +18,8 @@ namespace {
 
 using nlohmann::json;
 
-/// Records progress and log lines; cancels after `cancel_after` progress calls (0 = never).
-class RecordingControl final : public JobControl {
- public:
-  explicit RecordingControl(int cancel_after = 0) : cancel_after_(cancel_after) {}
-  void progress(double fraction, const std::string& stage) override {
-    std::lock_guard lock(mutex_);
-    fractions.push_back(fraction);
-    stages.push_back(stage);
-  }
-  void log(const std::string& line) override {
-    std::lock_guard lock(mutex_);
-    lines.push_back(line);
-  }
-  bool cancelled() const override {
-    std::lock_guard lock(mutex_);
-    return cancel_after_ > 0 && static_cast<int>(fractions.size()) >= cancel_after_;
-  }
-  std::vector<double> fractions;
-  std::vector<std::string> stages;
-  std::vector<std::string> lines;
-
- private:
-  int cancel_after_;
-  mutable std::mutex mutex_;
-};
-
-/// A fast spec for the small synthetic collection.
-TrainingSpec smallSpec(DetectionMethod m) {
-  TrainingSpec s;
-  s.method = m;
-  s.features.window = 40;
-  s.features.lag = 5;
-  s.stride = 6;
-  s.merge_gap = 10;
-  s.folds = 3;
-  s.log2_c = {1, 5};
-  s.log2_gamma = {-7, -3};
-  s.threads = 2;
-  s.split = "";
-  return s;
-}
+using test::RecordingControl;
+using test::smallSpec;
 
 std::string csvOf(const Recording& r) {
   std::ostringstream s;
