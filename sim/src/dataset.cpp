@@ -553,7 +553,7 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   }
   path.to(kHomeQ, 1.3);
   finish(p.s, path);
-  p.s.description = varied ? "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top; "
+  p.s.description = varied ? "Repetitive pressing on the table: the stylus tip commanded 1.5-12 mm below the top; "
                              "every other press is a quick one landing from a moving approach."
                            : "Repetitive pressing on the table: the stylus tip commanded 4-8 mm below the top.";
   return p;
@@ -602,8 +602,8 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   }
   path.to(kHomeQ, 1.3);
   finish(p.s, path);
-  p.s.description = varied ? "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top; every "
-                             "other stroke lands while moving and runs at about 0.2 m/s."
+  p.s.description = varied ? "Sliding with pressure: stylus strokes of 10-18 cm, 1.5-10 mm below the table top; "
+                             "every other stroke lands while moving and runs at about 0.2 m/s."
                            : "Sliding with pressure: stylus strokes of 10-18 cm, 4-8 mm below the table top.";
   return p;
 }
