@@ -1,17 +1,15 @@
 #include "cep/trainer/cross_validation.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
 #include <map>
 #include <mutex>
 #include <numeric>
 #include <random>
-#include <thread>
 
 #include "cep/core/error.hpp"
 #include "cep/trainer/training_job.hpp"
+#include "parallel.hpp"
 
 namespace cep::trainer {
 namespace {
@@ -248,69 +246,39 @@ GridResult gridSearch(const FeatureMatrix& x, std::span<const int> y, std::span<
   }
 
   const std::size_t total = result.cells.size() * static_cast<std::size_t>(folds);
-  unsigned threads = options.threads != 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  threads = static_cast<unsigned>(std::min<std::size_t>(threads, total));
   // Cells with large C train slowest: start those first so the last tasks are short.
   std::vector<std::size_t> order(total);
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
     return result.cells[a / folds].log2_c > result.cells[b / folds].log2_c;
   });
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> stop{false};
   std::size_t done = 0;
-  std::mutex mutex;
-  std::exception_ptr error;
-  bool was_cancelled = false;
-  auto worker = [&] {
-    FeatureMatrix train_x;
-    std::vector<int> train_y;
-    for (;;) {
-      if (stop.load()) return;
-      const std::size_t t = next.fetch_add(1);
-      if (t >= total) return;
-      const std::size_t task = order[t];
-      GridCell& cell = result.cells[task / folds];
-      const int f = static_cast<int>(task % static_cast<std::size_t>(folds));
-      try {
-        if (options.cancelled && options.cancelled()) {
-          std::lock_guard lock(mutex);
-          was_cancelled = true;
-          stop.store(true);
-          return;
-        }
-        train_x = FeatureMatrix(train_rows[f].size(), x.cols());
-        train_y.resize(train_rows[f].size());
-        for (std::size_t k = 0; k < train_rows[f].size(); ++k) {
-          const auto src = x.row(train_rows[f][k]);
-          std::copy(src.begin(), src.end(), train_x.row(k).begin());
-          train_y[k] = y[train_rows[f][k]];
-        }
-        SvmParams p = base;
-        p.c = std::exp2(cell.log2_c);
-        p.gamma = std::exp2(cell.log2_gamma);
-        p.probability = false;
-        if (!base.class_weights.empty()) p.class_weights = balancedClassWeights(train_y);
-        const SvmModel model = SvmModel::train(train_x, train_y, p);
-        for (std::size_t r : test_rows[f]) cell.predicted[r] = model.predict(x.row(r));  // rows of one fold: no race
-        std::lock_guard lock(mutex);
-        ++done;
-        if (options.progress) options.progress(done, total);
-      } catch (...) {
-        std::lock_guard lock(mutex);
-        if (!error) error = std::current_exception();
-        stop.store(true);
-        return;
-      }
+  std::mutex progress_mutex;
+  // One libsvm training per (cell, fold); a throw (cancellation, a training error) stops new
+  // trainings and is rethrown here.
+  parallelFor(total, workerCount(options.threads, total), [&](std::size_t t) {
+    if (options.cancelled && options.cancelled()) throw JobCancelled("cross-validation cancelled");
+    const std::size_t task = order[t];
+    GridCell& cell = result.cells[task / folds];
+    const int f = static_cast<int>(task % static_cast<std::size_t>(folds));
+    FeatureMatrix train_x(train_rows[f].size(), x.cols());
+    std::vector<int> train_y(train_rows[f].size());
+    for (std::size_t k = 0; k < train_rows[f].size(); ++k) {
+      const auto src = x.row(train_rows[f][k]);
+      std::copy(src.begin(), src.end(), train_x.row(k).begin());
+      train_y[k] = y[train_rows[f][k]];
     }
-  };
-  {
-    std::vector<std::jthread> pool;  // joined on every exit, also if starting a thread fails
-    for (unsigned k = 1; k < threads; ++k) pool.emplace_back(worker);
-    worker();
-  }
-  if (error) std::rethrow_exception(error);
-  if (was_cancelled) throw JobCancelled("cross-validation cancelled");
+    SvmParams p = base;
+    p.c = std::exp2(cell.log2_c);
+    p.gamma = std::exp2(cell.log2_gamma);
+    p.probability = false;
+    if (!base.class_weights.empty()) p.class_weights = balancedClassWeights(train_y);
+    const SvmModel model = SvmModel::train(train_x, train_y, p);
+    for (std::size_t r : test_rows[f]) cell.predicted[r] = model.predict(x.row(r));  // rows of one fold: no race
+    std::lock_guard lock(progress_mutex);
+    ++done;
+    if (options.progress) options.progress(done, total);
+  });
 
   for (auto& cell : result.cells) cell.confusion = confusionOf(y, cell.predicted);
   const std::vector<int> scored = options.selection_classes.empty() ? sortedLabels(y) : options.selection_classes;

@@ -1,13 +1,10 @@
 #include "cep/trainer/labelling.hpp"
 
 #include <algorithm>
-#include <atomic>
 #include <charconv>
-#include <exception>
 #include <mutex>
 #include <set>
 #include <sstream>
-#include <thread>
 
 #include "cep/core/error.hpp"
 #include "cep/core/number_format.hpp"

@@ -383,11 +383,7 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       specError(path, "unknown field");
     }
   }
-  try {
-    s.validate();
-  } catch (const InvalidArgument&) {
-    throw;
-  }
+  s.validate();
   return s;
 }
 
