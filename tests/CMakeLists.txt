@@ -111,7 +111,7 @@ add_executable(cep_trainer_cli_tests
   trainer/trainer_cli_test.cpp
 )
 target_include_directories(cep_trainer_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_trainer_cli_tests PRIVATE cep::registry cep::core GTest::gtest GTest::gtest_main
+target_link_libraries(cep_trainer_cli_tests PRIVATE cep::trainer cep::registry cep::core GTest::gtest GTest::gtest_main
   nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_trainer_cli_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_trainer_cli_tests cep-trainer)
