@@ -11,6 +11,9 @@
 
 namespace cep::trainer::cli {
 
+/// The whole file; throws cep::Error naming it when it cannot be read.
+std::string readFile(const std::filesystem::path& p);
+
 /// `import`: store a directory of CSV recordings (split from manifest.json when present).
 struct ImportOptions {
   std::filesystem::path recordings;
@@ -23,7 +26,6 @@ int runImport(const ImportOptions& o, std::ostream& out);
 struct TrainOptions {
   std::optional<std::filesystem::path> recordings;
   std::filesystem::path registry = "var/cep.db";
-  std::optional<std::filesystem::path> spec_file;  ///< JSON TrainingSpec; command-line options override it
   std::optional<std::filesystem::path> segments;   ///< reviewed segments CSV (TBM review step)
   TrainingSpec spec;
   bool activate = false;

@@ -3,9 +3,7 @@
 #include <CLI/CLI.hpp>
 
 #include <exception>
-#include <fstream>
 #include <iostream>
-#include <sstream>
 
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
@@ -119,10 +117,7 @@ int main(int argc, char** argv) {
     if (*train) {
       to.registry = registry;
       if (!spec_file.empty()) {
-        std::ifstream f(spec_file);
-        std::stringstream s;
-        s << f.rdbuf();
-        const TrainingSpec file_spec = parseTrainingSpec(s.str());
+        const TrainingSpec file_spec = parseTrainingSpec(readFile(spec_file));
         // Options given on the command line override the file.
         TrainingSpec merged = file_spec;
         if (method_opt->count()) merged.method = *cep::parseDetectionMethod(method);
