@@ -18,6 +18,7 @@ add_library(cep_core STATIC
   src/model_artifact.cpp
   src/training_set.cpp
   src/evaluation.cpp
+  src/verdict_filter.cpp
   src/contact_event_pipeline.cpp
   src/recording_stats.cpp
   src/separability.cpp

@@ -21,6 +21,7 @@ add_executable(cep_core_tests
   core/model_artifact_test.cpp
   core/training_set_test.cpp
   core/evaluation_test.cpp
+  core/verdict_filter_test.cpp
   core/contact_event_pipeline_test.cpp
   core/recording_stats_test.cpp
   core/separability_test.cpp

@@ -89,6 +89,7 @@ struct Loaded {
   std::string name;
   std::string kind;
   Recording rec;
+  std::optional<std::string> split;  ///< manifest field, else metadata `split`
 };
 
 /// Reads the listed recordings, keeping those of `split` (manifest field, else metadata `split`)
@@ -101,9 +102,10 @@ std::vector<std::string> forEachRecording(const fs::path& dir, const std::option
   std::size_t kept = 0;
   for (std::size_t i = 0; i < listed.size(); ++i) {
     const auto t0 = Clock::now();
-    Loaded l{listed[i].name, {}, readRecordingCsv(listed[i].path)};
+    Loaded l{listed[i].name, {}, readRecordingCsv(listed[i].path), std::nullopt};
     l.kind = l.rec.meta("kind").value_or("?");
     const auto rec_split = listed[i].split ? listed[i].split : l.rec.meta("split");
+    l.split = rec_split;
     if (split && rec_split != split) {
       log << "[" << i + 1 << "/" << listed.size() << "] " << l.name << ": skipped (split " << rec_split.value_or("none")
           << ")\n";
@@ -177,7 +179,11 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
   std::size_t skipped_total = 0, with_events = 0;
   SeparabilityOptions options;
   options.merge_gap = o.merge_gap;
+  std::vector<std::size_t> test_recordings;  // indices of recordings of split `test`
+  bool has_train = false;
   const auto names_read = forEachRecording(o.recordings, o.split, log, [&](std::size_t index, Loaded& l) {
+    if (l.split == "test") test_recordings.push_back(index);
+    if (l.split == "train") has_train = true;
     if (!channels) {
       channels = l.rec.channels;
       first_name = l.name;
@@ -245,6 +251,21 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     md << "| best rule | " << (rules.empty() ? "—" : "`" + describeRule(rules[0], names, a) + "`") << " | "
        << (rules_w.empty() ? "—" : "`" + describeRule(rules_w[0], names, a) + "`") << " |\n";
     md << "| leave-one-recording-out | " << loroLine(loro) << " | " << loroLine(loro_w) << " |\n";
+    // The split a trained model is evaluated on (`cep-trainer evaluate`): comparable with it.
+    bool test_has_both = false;
+    {
+      bool ta = false, tb = false;
+      for (const auto& e : events) {
+        if (std::find(test_recordings.begin(), test_recordings.end(), e.recording) == test_recordings.end()) continue;
+        ta = ta || e.cls == a;
+        tb = tb || e.cls == b;
+      }
+      test_has_both = ta && tb;
+    }
+    if (has_train && test_has_both) {
+      md << "| rule from split train, scored on split test | " << loroLine(heldOutRecordings(events, test_recordings, a, b))
+         << " | " << loroLine(heldOutRecordings(events, test_recordings, a, b, window_only)) << " |\n";
+    }
   }
   md << "\nComputed in " << num(std::chrono::duration<double>(Clock::now() - t0).count(), 1) << " s.\n";
   emit(md.str(), o.out, out);

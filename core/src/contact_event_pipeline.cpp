@@ -1,5 +1,6 @@
 #include "cep/core/contact_event_pipeline.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -49,7 +50,8 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
       reference_(std::move(reference)),
       extractor_(model_->artifact().features, model_->artifact().channels),
       workspace_(model_->classifier().makeWorkspace()),
-      policy_(policy) {
+      policy_(policy),
+      filter_(VerdictFilterConfig{}, model_->artifact().features.sample_rate_hz, model_->artifact().svm.label) {
   const ModelArtifact& a = model_->artifact();
   hold_ = a.merge_gap > 1 ? a.merge_gap - 1 : 0;
   if (!stream.covers(a.channels)) {
@@ -72,6 +74,10 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
   }
 }
 
+void ContactEventPipeline::setVerdictFilter(const VerdictFilterConfig& filter) {
+  filter_ = VerdictFilter(filter, model_->artifact().features.sample_rate_hz, model_->artifact().svm.label);
+}
+
 void ContactEventPipeline::reset() noexcept {
   extractor_.reset();
   policy_.reset();
@@ -79,6 +85,7 @@ void ContactEventPipeline::reset() noexcept {
   started_ = false;
   tbm_since_ = kNever;
   dbm_since_ = kNever;
+  filter_.endEvent();
 }
 
 const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
@@ -124,13 +131,16 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   dbm_flag = held(dbm_flag, dbm_since_);
   s.detected = tbm_flag || dbm_flag;
   s.verdict = ContactClass::kNone;
+  s.frame_verdict = ContactClass::kNone;
   const bool run_classifier = a.method == DetectionMethod::kHybrid ? dbm_flag : s.detected;
   if (run_classifier && s.window_ready) {
-    s.verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
+    s.frame_verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
+    s.verdict = filter_.update(s.frame_verdict, s.probability);
     s.classified = true;
   } else if (a.method == DetectionMethod::kHybrid && tbm_flag && !dbm_flag) {
     s.verdict = ContactClass::kTaskContact;  // a deviation the reference run explains: part of the task
   }
+  if (!s.classified) filter_.endEvent();  // the event (as the classifier sees it) is over
   // Joints the model does not use may hold anything; the relief direction ignores them.
   std::array<double, kJointCount> tau{};
   for (std::size_t j = 0; j < kJointCount; ++j) tau[j] = a.channels.tau[j] ? frame.tau_ext[j] : 0.0;

@@ -217,6 +217,48 @@ std::vector<ThresholdRule> bestSingleThresholdRules(std::span<const EventSummary
   return rules;
 }
 
+namespace {
+
+/// One fold: the best rule found on the events outside the fold, scored on the events inside.
+template <class InFold>
+void scoreFold(std::span<const EventSummary> events, ContactClass a, ContactClass b,
+               std::span<const std::size_t> features, InFold in_fold, HeldOutAccuracy& res) {
+  ++res.folds;
+  std::vector<EventSummary> train;
+  bool has_a = false, has_b = false;
+  for (const auto& e : events) {
+    if (in_fold(e) || (e.cls != a && e.cls != b)) continue;
+    has_a = has_a || e.cls == a;
+    has_b = has_b || e.cls == b;
+    train.push_back(e);
+  }
+  std::optional<ThresholdRule> rule;
+  if (has_a && has_b) {
+    const auto rules = bestSingleThresholdRules(train, a, b, 1, features);
+    if (!rules.empty()) rule = rules.front();
+  }
+  if (!rule) ++res.folds_without_rule;
+  for (const auto& e : events) {
+    if (!in_fold(e)) continue;
+    if (e.cls == a) {
+      ++res.events_a;
+      res.correct_a += (rule && rule->predictsA(e.values[rule->feature])) ? 1 : 0;
+    } else if (e.cls == b) {
+      ++res.events_b;
+      res.correct_b += (rule && rule->predictsB(e.values[rule->feature])) ? 1 : 0;
+    }
+  }
+}
+
+double balanced(const HeldOutAccuracy& res) {
+  const auto ratio = [](std::size_t ok, std::size_t n) {
+    return n == 0 ? 0.0 : static_cast<double>(ok) / static_cast<double>(n);
+  };
+  return 0.5 * (ratio(res.correct_a, res.events_a) + ratio(res.correct_b, res.events_b));
+}
+
+}  // namespace
+
 HeldOutAccuracy leaveOneRecordingOut(std::span<const EventSummary> events, ContactClass a, ContactClass b,
                                      std::span<const std::size_t> features) {
   const std::size_t width = checkSet(events, a, b, "leave-one-recording-out");
@@ -226,36 +268,25 @@ HeldOutAccuracy leaveOneRecordingOut(std::span<const EventSummary> events, Conta
     if (e.cls == a || e.cls == b) groups.insert(e.recording);
   }
   HeldOutAccuracy res;
-  std::vector<EventSummary> train;
   for (std::size_t g : groups) {
-    ++res.folds;
-    train.clear();
-    bool has_a = false, has_b = false;
-    for (const auto& e : events) {
-      if (e.recording == g || (e.cls != a && e.cls != b)) continue;
-      has_a = has_a || e.cls == a;
-      has_b = has_b || e.cls == b;
-      train.push_back(e);
-    }
-    std::optional<ThresholdRule> rule;
-    if (has_a && has_b) {
-      const auto rules = bestSingleThresholdRules(train, a, b, 1, features);
-      if (!rules.empty()) rule = rules.front();
-    }
-    if (!rule) ++res.folds_without_rule;
-    for (const auto& e : events) {
-      if (e.recording != g) continue;
-      if (e.cls == a) {
-        ++res.events_a;
-        res.correct_a += (rule && rule->predictsA(e.values[rule->feature])) ? 1 : 0;
-      } else if (e.cls == b) {
-        ++res.events_b;
-        res.correct_b += (rule && rule->predictsB(e.values[rule->feature])) ? 1 : 0;
-      }
-    }
+    scoreFold(events, a, b, features, [g](const EventSummary& e) { return e.recording == g; }, res);
   }
-  res.balanced_accuracy = 0.5 * (static_cast<double>(res.correct_a) / static_cast<double>(res.events_a) +
-                                 static_cast<double>(res.correct_b) / static_cast<double>(res.events_b));
+  res.balanced_accuracy = balanced(res);
+  return res;
+}
+
+HeldOutAccuracy heldOutRecordings(std::span<const EventSummary> events, std::span<const std::size_t> test_recordings,
+                                  ContactClass a, ContactClass b, std::span<const std::size_t> features) {
+  const std::size_t width = checkSet(events, a, b, "held-out recordings");
+  checkFeatures(features, width, "held-out recordings");
+  const std::set<std::size_t> test(test_recordings.begin(), test_recordings.end());
+  HeldOutAccuracy res;
+  scoreFold(events, a, b, features, [&test](const EventSummary& e) { return test.count(e.recording) != 0; }, res);
+  if (res.events_a == 0 || res.events_b == 0) {
+    throw InvalidArgument("held-out recordings: the test recordings have no event of " +
+                          std::string(toString(res.events_a == 0 ? a : b)));
+  }
+  res.balanced_accuracy = balanced(res);
   return res;
 }
 

@@ -20,7 +20,8 @@ std::optional<ContactClass> recordingClass(const Recording& r) {
 
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
-                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group) {
+                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
+                        bool skip_unlabelled_contact) {
   if (stride == 0) throw InvalidArgument("training windows: stride must be at least 1");
   if (features.rows() + first_sample > recording.frames.size()) {
     throw InvalidArgument("training windows: " + std::to_string(features.rows()) + " feature rows from sample " +
@@ -41,6 +42,8 @@ void appendEventWindows(TrainingSet& set, const Recording& recording, const Feat
           label = ContactClass::kNone;
         } else if (has_labels && recording.labels[s].has_value()) {
           label = *recording.labels[s];
+        } else if (has_labels && skip_unlabelled_contact) {
+          continue;
         }
       }
       if (!label) continue;

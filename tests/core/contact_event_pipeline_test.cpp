@@ -89,6 +89,7 @@ TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
   const FeatureMatrix x = extractFeatures(rec, a.features);
   const SvmModel libsvm = SvmModel::fromData(a.svm);
   ContactEventPipeline p(tbmModel(), kFullRobot);
+  p.setVerdictFilter({.time_constant_s = 0.0});  // the verdict is the window's own, too
   std::size_t classified = 0;
   std::vector<double> prob(a.svm.label.size());
   const std::vector<bool> held = heldFlags(a.tbm->flags(rec), a.merge_gap);
@@ -100,12 +101,110 @@ TEST(ContactEventPipeline, VerdictsEqualTheOfflineComputationWithLibsvm) {
     std::vector<double> row(x.row(i - (a.features.window - 1)).begin(), x.row(i - (a.features.window - 1)).end());
     a.normalizer.apply(std::span<double>(row));
     const int label = libsvm.predictProbability(row, prob);
-    EXPECT_EQ(toId(s.verdict), label);
+    EXPECT_EQ(toId(s.frame_verdict), label);
+    EXPECT_EQ(s.verdict, s.frame_verdict);
     for (std::size_t k = 0; k < prob.size(); ++k) {
       EXPECT_NEAR(s.probability[static_cast<std::size_t>(a.svm.label[k])], prob[k], 1e-9);
     }
   }
   EXPECT_GT(classified, 100u);
+}
+
+// Independent model of the event filter: the leaky sum of log-probabilities over the classified
+// frames of each detected run, recomputed from the steps' own probabilities.
+std::vector<ContactClass> filteredVerdicts(const std::vector<PipelineStep>& steps, const std::vector<int>& labels,
+                                           double decay, std::size_t delay_frames, bool collision_immediate) {
+  std::vector<ContactClass> out;
+  std::vector<double> e(kContactClassCount, 0.0);
+  std::size_t n = 0;
+  for (const PipelineStep& s : steps) {
+    if (!s.classified) {
+      std::fill(e.begin(), e.end(), 0.0);
+      n = 0;
+      out.push_back(s.verdict);  // not the filter's business (none, or HYBRID's task)
+      continue;
+    }
+    ++n;
+    for (int l : labels) {
+      const auto c = static_cast<std::size_t>(l);
+      e[c] = decay * e[c] + std::log(std::max(s.probability[c], 1e-9));
+    }
+    if (collision_immediate && s.frame_verdict == ContactClass::kCollision) {
+      out.push_back(ContactClass::kCollision);
+      continue;
+    }
+    std::size_t best = static_cast<std::size_t>(labels.front());
+    for (int l : labels) {
+      const auto c = static_cast<std::size_t>(l);
+      if (e[c] > e[best] || (e[c] == e[best] && c < best)) best = c;
+    }
+    auto v = static_cast<ContactClass>(best);
+    if (n <= delay_frames && v != ContactClass::kCollision) v = ContactClass::kNone;
+    out.push_back(v);
+  }
+  return out;
+}
+
+// Wiring: the pipeline feeds its filter every classified frame and ends the event when the
+// classifier stops (the filter's numerics on crafted sequences: verdict_filter_test.cpp).
+TEST(ContactEventPipeline, EventFilterIsTheLeakySumOfLogProbabilities) {
+  const ModelArtifact& a = tbmModel()->artifact();
+  for (const Recording* rec : {&task().control, &task().task, &task().collision}) {
+    for (const VerdictFilterConfig f : {VerdictFilterConfig{.time_constant_s = 0.1},
+                                        VerdictFilterConfig{.time_constant_s = 0.5, .collision_immediate = false},
+                                        VerdictFilterConfig{.time_constant_s = 0.05, .decision_delay_s = 0.04}}) {
+      ContactEventPipeline p(tbmModel(), kFullRobot);
+      p.setVerdictFilter(f);
+      const Replay r = replay(p, *rec);
+      const double decay = std::exp(-1.0 / (a.features.sample_rate_hz * f.time_constant_s));
+      const auto delay = static_cast<std::size_t>(std::llround(f.decision_delay_s * a.features.sample_rate_hz));
+      const auto expected = filteredVerdicts(r.steps, a.svm.label, decay, delay, f.collision_immediate);
+      std::size_t classified = 0, differs = 0;
+      for (std::size_t i = 0; i < r.steps.size(); ++i) {
+        ASSERT_EQ(r.verdicts[i], expected[i]) << "frame " << i << ", tau " << f.time_constant_s;
+        classified += r.steps[i].classified ? 1 : 0;
+        differs += r.steps[i].verdict != r.steps[i].frame_verdict ? 1 : 0;
+      }
+      EXPECT_GT(classified, 50u);
+      if (f.decision_delay_s > 0.0 && rec != &task().collision) {
+        EXPECT_GT(differs, 0u);  // the delay at least holds back verdicts
+      }
+    }
+  }
+}
+
+TEST(ContactEventPipeline, EventFilterNeverDelaysACollisionWindow) {
+  ContactEventPipeline p(tbmModel(), kFullRobot);
+  p.setVerdictFilter({.time_constant_s = 2.0, .decision_delay_s = 0.5});
+  const Replay r = replay(p, task().collision);
+  std::size_t collisions = 0;
+  for (const auto& s : r.steps) {
+    if (s.frame_verdict != ContactClass::kCollision) continue;
+    ++collisions;
+    EXPECT_EQ(s.verdict, ContactClass::kCollision) << "t = " << s.t;
+  }
+  EXPECT_GT(collisions, 0u);
+  const Evaluation ev = evaluate(task().collision, r.verdicts, r.reactions);
+  ASSERT_FALSE(ev.events.empty());
+  EXPECT_TRUE(ev.events.front().stop_issued);
+}
+
+TEST(ContactEventPipeline, DefaultEventFilterAndBadConfigs) {
+  ContactEventPipeline p(tbmModel(), kFullRobot);
+  EXPECT_EQ(p.verdictFilter(), VerdictFilterConfig{});
+  EXPECT_DOUBLE_EQ(VerdictFilterConfig{}.time_constant_s, 0.1);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const VerdictFilterConfig bad : {VerdictFilterConfig{.time_constant_s = -0.1}, VerdictFilterConfig{.time_constant_s = nan},
+                                        VerdictFilterConfig{.time_constant_s = 0.1, .decision_delay_s = -1.0},
+                                        VerdictFilterConfig{.time_constant_s = 0.0, .decision_delay_s = 0.1}}) {
+    try {
+      p.setVerdictFilter(bad);
+      ADD_FAILURE() << "accepted a bad filter";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("verdict filter:"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(p.verdictFilter(), VerdictFilterConfig{});  // a rejected config changes nothing
 }
 
 TEST(ContactEventPipeline, ProcessAllocatesNothingPerFrame) {

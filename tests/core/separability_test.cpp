@@ -281,6 +281,39 @@ TEST(Separability, LeaveOneRecordingOutCountsUntrainableFoldsAsWrong) {
   EXPECT_DOUBLE_EQ(h.balanced_accuracy, 0.25);
 }
 
+TEST(Separability, HeldOutRecordingsScoreTheRuleOfTheOtherRecordings) {
+  // Train part (recordings 0, 1): the best rule is A iff v > 0.5 (perfect there: A 1.0, 0.9,
+  // B 0.1, 0.2). Test part (2, 3): A 0.8 right, A 0.3 wrong, B 0.4 right, B 0.6 wrong.
+  std::vector<EventSummary> ev = {
+      summary(kA, 0, {1.0}), summary(kB, 0, {0.1}), summary(kA, 1, {0.9}), summary(kB, 1, {0.2}),
+      summary(kA, 2, {0.8}), summary(kB, 2, {0.4}), summary(kA, 3, {0.3}), summary(kB, 3, {0.6}),
+  };
+  const std::vector<std::size_t> test = {2, 3};
+  const HeldOutAccuracy h = heldOutRecordings(ev, test, kA, kB);
+  EXPECT_EQ(h.folds, 1u);
+  EXPECT_EQ(h.folds_without_rule, 0u);
+  EXPECT_EQ(h.events_a, 2u);
+  EXPECT_EQ(h.events_b, 2u);
+  EXPECT_EQ(h.correct_a, 1u);
+  EXPECT_EQ(h.correct_b, 1u);
+  EXPECT_DOUBLE_EQ(h.balanced_accuracy, 0.5);
+  // The split the other way round: the rule found on recordings 2, 3 alone, applied to 0, 1.
+  const std::vector<std::size_t> other = {0, 1};
+  const HeldOutAccuracy g = heldOutRecordings(ev, other, kA, kB);
+  const auto rule = bestSingleThresholdRules(std::vector<EventSummary>(ev.begin() + 4, ev.end()), kA, kB, 1);
+  std::size_t ok_a = 0, ok_b = 0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double v = ev[i].values[0];
+    if (ev[i].cls == kA) ok_a += rule[0].predictsA(v) ? 1 : 0;
+    else ok_b += rule[0].predictsB(v) ? 1 : 0;
+  }
+  EXPECT_EQ(g.correct_a, ok_a);
+  EXPECT_EQ(g.correct_b, ok_b);
+  // Test recordings without an event of B: rejected, naming the class.
+  const std::vector<std::size_t> only_a = {9};
+  EXPECT_THROW(heldOutRecordings(ev, only_a, kA, kB), InvalidArgument);
+}
+
 TEST(Separability, RejectsUnusableInputs) {
   std::vector<EventSummary> ev = {summary(kA, 0, {1.0}), summary(kB, 1, {0.0})};
   EXPECT_THROW(bestSingleThresholdRules(ev, kA, kA, 1), InvalidArgument);

@@ -64,6 +64,27 @@ TEST(TrainingSet, DetectionsOutsideTrueContactBecomeNone) {
   ASSERT_EQ(set.size(), 30u);
   EXPECT_EQ(set.count(ContactClass::kNone), 10u);       // 25..29 and 50..54
   EXPECT_EQ(set.count(ContactClass::kCollision), 20u);  // labelled and unlabelled parts of the event
+
+  TrainingSet skipped;  // skip_unlabelled_contact: only the labelled impact is trained
+  appendEventWindows(skipped, r, x, 0, events, recordingClass(r), 1, 0, true);
+  ASSERT_EQ(skipped.size(), 20u);
+  EXPECT_EQ(skipped.count(ContactClass::kNone), 10u);
+  EXPECT_EQ(skipped.count(ContactClass::kCollision), 10u);
+  for (std::size_t i = 0; i < skipped.size(); ++i) {
+    if (skipped.y[i] == toId(ContactClass::kCollision)) {
+      EXPECT_GE(skipped.sample[i], 30u);
+      EXPECT_LT(skipped.sample[i], 40u);
+    }
+  }
+}
+
+TEST(TrainingSet, SkippingUnlabelledContactKeepsRecordingsWithoutLabels) {
+  // Without a label column there is nothing to honour: the recording's class still applies.
+  const Recording r = recordingOf(40, "control_contact");
+  TrainingSet set;
+  const std::vector<ContactEvent> events{{10, 20}};
+  appendEventWindows(set, r, rowsNumbered(40, 0), 0, events, recordingClass(r), 1, 0, true);
+  EXPECT_EQ(set.count(ContactClass::kControlContact), 10u);
 }
 
 TEST(TrainingSet, MixedRecordingUsesGroundTruthLabels) {

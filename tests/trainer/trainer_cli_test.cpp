@@ -376,6 +376,49 @@ TEST_F(TrainerCliTest, ReviewedSegmentsRelabelTheTrainingWindows) {
 
 // --- bad input --------------------------------------------------------------------------------------
 
+TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSetting) {
+  const fs::path recs = writeCollection("recs");
+  ASSERT_EQ(reg("train --recordings " + recs.string() + " --method tbm" + kFast + "--quiet").exit_code, 0);
+  const fs::path raw = dir_ / "raw", filtered = dir_ / "filtered";
+  const CliRun a = reg("evaluate 1 --split all --filter 0 --dump " + raw.string());
+  ASSERT_EQ(a.exit_code, 0) << where(a);
+  EXPECT_NE(a.out.find("strict event accuracy"), std::string::npos) << a.out;
+  const CliRun b = reg("evaluate 1 --split all --dump " + filtered.string());
+  ASSERT_EQ(b.exit_code, 0) << where(b);
+  std::size_t classified = 0;
+  for (const auto& entry : fs::directory_iterator(raw)) {
+    const auto rows = lines(slurp(entry.path()));
+    ASSERT_FALSE(rows.empty());
+    ASSERT_EQ(rows[0], "t,detected,verdict,frame_verdict,p_none,p_task_contact,p_control_contact,p_collision,reaction,label,event");
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+      const auto c = splitCsv(rows[i]);
+      ASSERT_EQ(c.size(), 11u) << rows[i];
+      EXPECT_EQ(c[2], c[3]) << "--filter 0: the verdict is the window's own: " << rows[i];
+      const double sum = std::stod(c[4]) + std::stod(c[5]) + std::stod(c[6]) + std::stod(c[7]);
+      if (sum == 0.0) continue;  // not classified
+      ++classified;
+      EXPECT_NEAR(sum, 1.0, 1e-9) << rows[i];
+      EXPECT_EQ(c[1], "1") << "only detected frames are classified: " << rows[i];
+    }
+    // The default filter changes verdicts only where the classifier ran.
+    const auto frows = lines(slurp(filtered / entry.path().filename()));
+    ASSERT_EQ(frows.size(), rows.size());
+    for (std::size_t i = 1; i < rows.size(); ++i) {
+      const auto c = splitCsv(rows[i]), f = splitCsv(frows[i]);
+      EXPECT_EQ(c[3], f[3]) << "same window verdicts";
+      if (c[3] == "none" && std::stod(c[4]) == 0.0) {
+        EXPECT_EQ(f[2], "none") << frows[i];
+      }
+    }
+  }
+  EXPECT_GT(classified, 100u);
+  const CliRun bad = reg("evaluate 1 --split all --filter -1");
+  EXPECT_NE(bad.exit_code, 0);
+  const CliRun delay = reg("evaluate 1 --split all --filter 0 --decision-delay 0.1");
+  EXPECT_EQ(delay.exit_code, 2) << where(delay);
+  EXPECT_NE(delay.err.find("decision_delay_s needs time_constant_s"), std::string::npos) << delay.err;
+}
+
 TEST_F(TrainerCliTest, UnknownMethodIsRejected) {
   const CliRun r = reg("train --method svm" + kFast);
   EXPECT_NE(r.exit_code, 0) << where(r);

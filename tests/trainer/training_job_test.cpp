@@ -35,7 +35,9 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(d.folds, 10);
   EXPECT_EQ(d.log2_c.size(), 6u);
   EXPECT_EQ(d.log2_gamma.size(), 6u);
+  EXPECT_FALSE(d.train_unlabelled_contact);
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
+  s.train_unlabelled_contact = true;
   s.auto_activate_margin = 0.01;
   s.select_by = CvKind::kRandomWindows;
   s.recording_ids = {3, 4};
@@ -43,6 +45,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(toJson(back), toJson(s));
   EXPECT_EQ(back.method, DetectionMethod::kDbm);
   EXPECT_EQ(back.auto_activate_margin, 0.01);
+  EXPECT_TRUE(back.train_unlabelled_contact);
   auto message = [](const std::string& text) {
     try {
       parseTrainingSpec(text);
@@ -58,6 +61,8 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_NE(message(R"({"folds": 1})").find("folds"), std::string::npos);
   EXPECT_NE(message(R"({"log2_gamma": []})").find("log2_gamma grid is empty"), std::string::npos);
   EXPECT_NE(message(R"({"window": 2})").find("window"), std::string::npos);
+  EXPECT_NE(message(R"({"train_unlabelled_contact": 1})").find("$.train_unlabelled_contact: expected true or false"),
+            std::string::npos);
   EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
   EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }

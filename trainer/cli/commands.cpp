@@ -17,10 +17,11 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "cep/core/error.hpp"
 #include "cep/core/contact_event_pipeline.hpp"
+#include "cep/core/error.hpp"
 #include "cep/core/evaluation.hpp"
 #include "cep/core/model_artifact.hpp"
+#include "cep/core/number_format.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
 #include "cep/trainer/labelling.hpp"
@@ -342,6 +343,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
   }
   ReplayOptions replay_options;
   replay_options.hold_frames = o.hold_frames;
+  replay_options.filter = o.filter;
   const auto results = replayRecordings(model, inputs, replay_options);
   Evaluation all;
   for (const auto& r : results) all.merge(r.evaluation);
@@ -422,9 +424,12 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
       const Recording& rec = pool.at(r.name);
       const std::filesystem::path path = *o.dump_dir / (r.name + ".csv");
       std::ofstream f(path);
-      f << "t,detected,verdict,reaction,label,event\n";
+      f << "t,detected,verdict,frame_verdict,p_none,p_task_contact,p_control_contact,p_collision,reaction,label,event\n";
       for (std::size_t i = 0; i < r.verdicts.size(); ++i) {
         f << rec.frames[i].t << ',' << (r.detected[i] ? 1 : 0) << ',' << toString(r.verdicts[i]) << ','
+          << toString(r.frame_verdicts[i]) << ',';
+        for (double p : r.probabilities[i]) f << toShortest(p) << ',';
+        f
           << toString(r.reactions[i]) << ',' << (i < rec.labels.size() && rec.labels[i] ? toString(*rec.labels[i]) : std::string_view()) << ','
           << (i < rec.events.size() ? rec.events[i] : 0) << '\n';
       }

@@ -7,6 +7,7 @@
 #include <ostream>
 #include <string>
 
+#include "cep/core/contact_event_pipeline.hpp"
 #include "cep/trainer/training_job.hpp"
 
 namespace cep::trainer::cli {
@@ -53,6 +54,7 @@ struct EvaluateOptions {
   std::optional<std::filesystem::path> dump_dir;
   /// Online hold of the detector flags [frames]; nullopt = the model's merge_gap − 1.
   std::optional<std::size_t> hold_frames;
+  std::optional<VerdictFilterConfig> filter;
 };
 int runEvaluate(const EvaluateOptions& o, std::ostream& out);
 

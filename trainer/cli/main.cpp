@@ -56,6 +56,10 @@ int main(int argc, char** argv) {
   auto* threads_opt = train->add_option("--threads", to.spec.threads, "CV worker threads (0 = all cores)")->capture_default_str();
   auto* analysis_opt = train->add_flag("--analysis", to.spec.analysis, "Parameter sweep (N, kappa, omega_max) and MRMR/ReliefF rankings");
   auto* balance_opt = train->add_option("--balance-classes", to.spec.balance_classes, "Weight C by class frequency (true/false)")->capture_default_str();
+  auto* unlabelled_opt =
+      train->add_option("--train-unlabelled-contact", to.spec.train_unlabelled_contact,
+                        "Train on in-contact windows without a ground-truth label, e.g. a collision after its first 200 ms (true/false)")
+          ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");
   train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);
@@ -85,6 +89,9 @@ int main(int argc, char** argv) {
   EvaluateOptions eo;
   std::string eval_recordings, eval_json, eval_dump;
   long long eval_hold = -1;
+  double eval_filter = -1.0;
+  bool eval_filter_collisions = false;
+  double eval_delay = -1.0;
   auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
   evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
   evaluate->add_option("--split", eo.split, "Registry recordings to replay: test, train or all")->capture_default_str();
@@ -92,8 +99,14 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingDirectory);
   evaluate->add_option("--json", eval_json, "Also write the figures as JSON here");
   evaluate->add_option("--dump", eval_dump,
-                       "Write per-frame CSVs (t,detected,verdict,reaction,label,event) per recording into this directory");
+                       "Write per-frame CSVs (time, detection, verdicts, probabilities, reaction, truth) per recording into this directory");
   evaluate->add_option("--hold", eval_hold, "Online hold of the detector flags [frames] (default: the model's merge_gap - 1)")
+      ->check(CLI::NonNegativeNumber);
+  evaluate->add_option("--filter", eval_filter, "Event filter time constant [s] (0 = each window's own verdict; default: the pipeline's)")
+      ->check(CLI::NonNegativeNumber);
+  evaluate->add_flag("--filter-collisions", eval_filter_collisions,
+                     "Let the event filter weigh collision verdicts too (default: a collision window stops at once)");
+  evaluate->add_option("--decision-delay", eval_delay, "Event filter: hold back task/control verdicts this long after an event starts [s]")
       ->check(CLI::NonNegativeNumber);
   std::string reason;
   auto* activate = app.add_subcommand("activate", "Make a model the active one (audited)");
@@ -136,6 +149,7 @@ int main(int argc, char** argv) {
         if (threads_opt->count()) merged.threads = to.spec.threads;
         if (analysis_opt->count()) merged.analysis = true;
         if (balance_opt->count()) merged.balance_classes = to.spec.balance_classes;
+        if (unlabelled_opt->count()) merged.train_unlabelled_contact = to.spec.train_unlabelled_contact;
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;
       } else {
@@ -165,6 +179,13 @@ int main(int argc, char** argv) {
       if (!eval_json.empty()) eo.json_out = eval_json;
       if (!eval_dump.empty()) eo.dump_dir = eval_dump;
       if (eval_hold >= 0) eo.hold_frames = static_cast<std::size_t>(eval_hold);
+      if (eval_filter >= 0.0 || eval_filter_collisions || eval_delay >= 0.0) {
+        cep::VerdictFilterConfig filter;
+        if (eval_filter >= 0.0) filter.time_constant_s = eval_filter;
+        filter.collision_immediate = !eval_filter_collisions;
+        if (eval_delay >= 0.0) filter.decision_delay_s = eval_delay;
+        eo.filter = filter;
+      }
       return runEvaluate(eo, std::cout);
     }
     if (*activate) return runActivate(registry, version, reason.empty() ? "cep-trainer activate" : reason, std::cout);

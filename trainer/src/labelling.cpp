@@ -191,7 +191,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       const FeatureMatrix x = extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
-      appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i);
+      appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
+                         !config.train_unlabelled_contact);
       appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
     }
     lr.events.insert(lr.events.end(), events.begin(), events.end());

@@ -19,24 +19,29 @@ ReplayResult replayOne(const std::shared_ptr<const PipelineModel>& model, const 
   }
   ContactEventPipeline pipeline(model, r.channels, options.policy, reference);
   if (options.hold_frames) pipeline.setHoldFrames(*options.hold_frames);
-  std::vector<bool> detected;
-  std::vector<ContactClass> verdicts;
-  std::vector<Reaction> reactions;
-  detected.reserve(r.frames.size());
-  verdicts.reserve(r.frames.size());
-  reactions.reserve(r.frames.size());
-  for (std::size_t i = 0; i < r.frames.size(); ++i) {
+  if (options.filter) pipeline.setVerdictFilter(*options.filter);
+  ReplayResult out;
+  out.name = in.name;
+  const std::size_t n = r.frames.size();
+  out.detected.reserve(n);
+  out.verdicts.reserve(n);
+  out.frame_verdicts.reserve(n);
+  out.probabilities.reserve(n);
+  out.reactions.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
     const PipelineStep& s = pipeline.process(r.frames[i]);
-    detected.push_back(s.detected);
-    verdicts.push_back(s.verdict);
-    reactions.push_back(s.command.reaction);
+    out.detected.push_back(s.detected);
+    out.verdicts.push_back(s.verdict);
+    out.frame_verdicts.push_back(s.frame_verdict);
+    out.probabilities.push_back(s.probability);
+    out.reactions.push_back(s.command.reaction);
     if (options.resume_after_events && !r.events.empty() && i + 1 < r.frames.size() && r.events[i] != 0 &&
         r.events[i + 1] == 0) {
       pipeline.resumeReactions();
     }
   }
-  Evaluation e = evaluate(r, verdicts, reactions);
-  return {in.name, std::move(e), std::move(detected), std::move(verdicts), std::move(reactions)};
+  out.evaluation = evaluate(r, out.verdicts, out.reactions);
+  return out;
 }
 
 }  // namespace

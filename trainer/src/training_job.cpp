@@ -255,6 +255,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.stride = spec.stride;
   lc.min_segment = spec.min_segment;
   lc.dbm_none_factor = spec.dbm_none_factor;
+  lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.threads = spec.threads;
   if (!spec.reviewed_segments_csv.empty()) lc.reviewed = parseSegmentsCsv(spec.reviewed_segments_csv, "reviewed segments");
   return lc;
@@ -338,6 +339,9 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.min_segment = getCount(v, path);
     } else if (key == "dbm_none_factor") {
       s.dbm_none_factor = getNumber(v, path);
+    } else if (key == "train_unlabelled_contact") {
+      if (!v.is_boolean()) specError(path, "expected true or false");
+      s.train_unlabelled_contact = v.get<bool>();
     } else if (key == "stride") {
       s.stride = getCount(v, path);
     } else if (key == "balance_classes") {
@@ -396,6 +400,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"merge_gap", s.merge_gap},
             {"min_segment", s.min_segment},
             {"dbm_none_factor", s.dbm_none_factor},
+            {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"stride", s.stride},
             {"balance_classes", s.balance_classes},
             {"folds", s.folds},

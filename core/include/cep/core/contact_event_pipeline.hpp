@@ -19,6 +19,7 @@
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/reaction_policy.hpp"
 #include "cep/core/recording.hpp"
+#include "cep/core/verdict_filter.hpp"
 
 namespace cep {
 
@@ -69,9 +70,12 @@ struct PipelineStep {
   /// merge_gap − 1 frames (the online hold, see ContactEventPipeline).
   bool detected = false;
   bool classified = false;        ///< the SVM ran on this frame
+  /// The verdict the SVM gave this frame's window alone (kNone when not classified); `verdict`
+  /// is this after the event filter (VerdictFilter).
+  ContactClass frame_verdict = ContactClass::kNone;
   double distance = 0.0;          ///< DBM distance d_t (0 for TBM)
   ContactClass verdict = ContactClass::kNone;
-  std::array<double, kContactClassCount> probability{};  ///< by class id; zeros when not classified
+  std::array<double, kContactClassCount> probability{};  ///< SVM probabilities of this window, by class id; zeros when not classified
   ReactionCommand command;        ///< what the robot should do now
 };
 
@@ -108,6 +112,10 @@ class ContactEventPipeline {
   /// to measure its effect. Takes effect from the next frame.
   void setHoldFrames(std::size_t frames) noexcept { hold_ = frames; }
   std::size_t holdFrames() const noexcept { return hold_; }
+  /// Sets the event filter (default: none). Takes effect from the next frame; the evidence
+  /// gathered so far is cleared. Throws InvalidArgument for an invalid config.
+  void setVerdictFilter(const VerdictFilterConfig& filter);
+  const VerdictFilterConfig& verdictFilter() const noexcept { return filter_.config(); }
 
   const PipelineModel& model() const noexcept { return *model_; }
   const PipelineStep& last() const noexcept { return step_; }
@@ -123,6 +131,7 @@ class ContactEventPipeline {
   PipelineStep step_;
   bool started_ = false;
   std::size_t hold_ = 0;             // frames a flag is held after the last flagged frame
+  VerdictFilter filter_;
   std::size_t tbm_since_ = kNever;   // frames since the last TBM flag (kNever: none yet)
   std::size_t dbm_since_ = kNever;   // frames since the last DBM flag
   static constexpr std::size_t kNever = static_cast<std::size_t>(-1);

@@ -110,4 +110,12 @@ struct HeldOutAccuracy {
 HeldOutAccuracy leaveOneRecordingOut(std::span<const EventSummary> events, ContactClass a, ContactClass b,
                                      std::span<const std::size_t> features = {});
 
+/// A train/test split by recording (the split a trained model is evaluated on): the best rule
+/// (top 1, over `features`) is found on the events of the recordings NOT in `test_recordings`
+/// and scored on the events of those in it (one fold; without a rule every test event counts as
+/// wrong). Throws InvalidArgument as bestSingleThresholdRules does for the whole set, and if the
+/// test recordings lack events of a or b.
+HeldOutAccuracy heldOutRecordings(std::span<const EventSummary> events, std::span<const std::size_t> test_recordings,
+                                  ContactClass a, ContactClass b, std::span<const std::size_t> features = {});
+
 }  // namespace cep

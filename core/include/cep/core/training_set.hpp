@@ -38,10 +38,13 @@ std::optional<ContactClass> recordingClass(const Recording& r);
 ///     (a detector false positive the classifier must learn to reject); otherwise the
 ///     ground-truth label at s if there is one, else `recording_class`;
 ///   - without ground truth: `recording_class`.
-/// Windows whose label would be unknown (no class for a mixed recording) are skipped.
+/// Windows whose label would be unknown (no class for a mixed recording) are skipped, and with
+/// `skip_unlabelled_contact` so are windows in true contact whose ground-truth label is empty
+/// (the part of a collision after its initial impact, SPEC §7, which the scoring ignores too).
 /// Throws InvalidArgument on stride 0 or a feature matrix that does not fit the recording.
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
-                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group);
+                        std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
+                        bool skip_unlabelled_contact = false);
 
 }  // namespace cep

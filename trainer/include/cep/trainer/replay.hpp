@@ -25,6 +25,8 @@ struct ReplayResult {
   /// Per frame, in recording order (for per-frame analyses such as `cep-trainer evaluate --dump`).
   std::vector<bool> detected;
   std::vector<ContactClass> verdicts;
+  std::vector<ContactClass> frame_verdicts;  ///< each window's own SVM verdict, before the event filter
+  std::vector<std::array<double, kContactClassCount>> probabilities;  ///< SVM probabilities (zeros: not classified)
   std::vector<Reaction> reactions;
 };
 
@@ -36,6 +38,8 @@ struct ReplayOptions {
   unsigned threads = 0;                ///< recordings replayed in parallel (0 = all cores)
   /// Online hold of the detector flags [frames]; nullopt = the pipeline's default (merge_gap − 1).
   std::optional<std::size_t> hold_frames;
+  /// Event filter of the verdicts; nullopt = the pipeline's default (none).
+  std::optional<VerdictFilterConfig> filter;
 };
 
 /// Replays every input that has ground truth (inputs without label/event columns are skipped)
