@@ -242,7 +242,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     auto loroLine = [&](const HeldOutAccuracy& h) {
       std::ostringstream s;
       s << pct(h.balanced_accuracy) << " (A " << h.correct_a << "/" << h.events_a << ", B " << h.correct_b << "/"
-        << h.events_b << "; " << h.folds << " folds, " << h.folds_without_rule << " without a rule)";
+        << h.events_b << "; " << h.folds << (h.folds == 1 ? " fold, " : " folds, ") << h.folds_without_rule << " without a rule)";
       return s.str();
     };
     md << "\n| figure | all summaries | window features only |\n|---|---|---|\n";

@@ -35,9 +35,9 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(d.folds, 10);
   EXPECT_EQ(d.log2_c.size(), 6u);
   EXPECT_EQ(d.log2_gamma.size(), 6u);
-  EXPECT_FALSE(d.train_unlabelled_contact);
+  EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
-  s.train_unlabelled_contact = true;
+  s.train_unlabelled_contact = false;
   s.auto_activate_margin = 0.01;
   s.select_by = CvKind::kRandomWindows;
   s.recording_ids = {3, 4};
@@ -45,7 +45,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(toJson(back), toJson(s));
   EXPECT_EQ(back.method, DetectionMethod::kDbm);
   EXPECT_EQ(back.auto_activate_margin, 0.01);
-  EXPECT_TRUE(back.train_unlabelled_contact);
+  EXPECT_FALSE(back.train_unlabelled_contact);
   auto message = [](const std::string& text) {
     try {
       parseTrainingSpec(text);

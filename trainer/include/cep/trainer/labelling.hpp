@@ -58,7 +58,8 @@ struct LabellingConfig {
   /// Train on windows in true contact whose ground-truth label is empty (the rest of a
   /// collision after its first 200 ms, SPEC §7) with the recording's class (SPEC §6), or skip
   /// them. Open-loop recordings keep pressing after a collision; a robot running CEP stops.
-  bool train_unlabelled_contact = false;
+  /// Default: SPEC §6 (train them); docs/training.md has the measured trade-off.
+  bool train_unlabelled_contact = true;
   unsigned threads = 0;           ///< recordings labelled in parallel (0 = all cores)
   /// Reviewed segments (TBM): a recording named here takes its windows from these segments and
   /// their labels instead of the detector and its ground truth.

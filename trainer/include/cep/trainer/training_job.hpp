@@ -40,7 +40,7 @@ struct TrainingSpec {
   std::size_t merge_gap = 50;           ///< [samples] gaps bridged between flagged runs
   std::size_t min_segment = 10;         ///< [samples] shortest changepoint segment (DBM)
   double dbm_none_factor = 0.5;         ///< DBM `none` windows from detections at this fraction of the threshold (see labelling.hpp)
-  bool train_unlabelled_contact = false;  ///< see LabellingConfig::train_unlabelled_contact
+  bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   std::size_t stride = 10;              ///< [samples] between training windows inside an event (20 ms at 500 Hz)
   bool balance_classes = true;          ///< weight C per class by (rows / (classes * rows of class))
   int folds = 10;                       ///< k of the k-fold cross-validation
