@@ -1,6 +1,5 @@
 #include "cep/core/contact_event_pipeline.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <string>
 

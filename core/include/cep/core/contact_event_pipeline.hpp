@@ -112,7 +112,7 @@ class ContactEventPipeline {
   /// to measure its effect. Takes effect from the next frame.
   void setHoldFrames(std::size_t frames) noexcept { hold_ = frames; }
   std::size_t holdFrames() const noexcept { return hold_; }
-  /// Sets the event filter (default: none). Takes effect from the next frame; the evidence
+  /// Sets the event filter (default: VerdictFilterConfig{}, tau = 0.1 s). Takes effect from the next frame; the evidence
   /// gathered so far is cleared. Throws InvalidArgument for an invalid config.
   void setVerdictFilter(const VerdictFilterConfig& filter);
   const VerdictFilterConfig& verdictFilter() const noexcept { return filter_.config(); }

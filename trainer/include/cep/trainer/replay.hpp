@@ -38,7 +38,7 @@ struct ReplayOptions {
   unsigned threads = 0;                ///< recordings replayed in parallel (0 = all cores)
   /// Online hold of the detector flags [frames]; nullopt = the pipeline's default (merge_gap − 1).
   std::optional<std::size_t> hold_frames;
-  /// Event filter of the verdicts; nullopt = the pipeline's default (none).
+  /// Event filter of the verdicts; nullopt = the pipeline's default (VerdictFilterConfig{}).
   std::optional<VerdictFilterConfig> filter;
 };
 
