@@ -180,9 +180,11 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
   SeparabilityOptions options;
   options.merge_gap = o.merge_gap;
   std::vector<std::size_t> test_recordings;  // indices of recordings of split `test`
+  std::map<ContactClass, std::size_t> test_per_class;  // their events per class
   bool has_train = false;
   const auto names_read = forEachRecording(o.recordings, o.split, log, [&](std::size_t index, Loaded& l) {
-    if (l.split == "test") test_recordings.push_back(index);
+    const bool is_test = l.split == "test";
+    if (is_test) test_recordings.push_back(index);
     if (l.split == "train") has_train = true;
     if (!channels) {
       channels = l.rec.channels;
@@ -198,6 +200,9 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     if (!s.empty()) ++with_events;
     const std::string detail =
         std::to_string(s.size()) + " events summarised" + (skipped ? ", " + std::to_string(skipped) + " skipped" : "");
+    if (is_test) {
+      for (const auto& e : s) ++test_per_class[e.cls];
+    }
     events.insert(events.end(), std::make_move_iterator(s.begin()), std::make_move_iterator(s.end()));
     return detail;
   });
@@ -252,17 +257,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
        << (rules_w.empty() ? "—" : "`" + describeRule(rules_w[0], names, a) + "`") << " |\n";
     md << "| leave-one-recording-out | " << loroLine(loro) << " | " << loroLine(loro_w) << " |\n";
     // The split a trained model is evaluated on (`cep-trainer evaluate`): comparable with it.
-    bool test_has_both = false;
-    {
-      bool ta = false, tb = false;
-      for (const auto& e : events) {
-        if (std::find(test_recordings.begin(), test_recordings.end(), e.recording) == test_recordings.end()) continue;
-        ta = ta || e.cls == a;
-        tb = tb || e.cls == b;
-      }
-      test_has_both = ta && tb;
-    }
-    if (has_train && test_has_both) {
+    if (has_train && test_per_class[a] > 0 && test_per_class[b] > 0) {
       md << "| rule from split train, scored on split test | " << loroLine(heldOutRecordings(events, test_recordings, a, b))
          << " | " << loroLine(heldOutRecordings(events, test_recordings, a, b, window_only)) << " |\n";
     }
