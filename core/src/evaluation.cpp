@@ -1,5 +1,6 @@
 #include "cep/core/evaluation.hpp"
 
+#include <cmath>
 #include <string>
 
 #include "cep/core/error.hpp"
@@ -64,6 +65,10 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
   checkSize(r.labels.size(), "label");
   checkSize(r.events.size(), "event");
   checkSize(r.contact_force.size(), "contact_force");
+  if (!(options.decision_time_s >= 0.0) || !std::isfinite(options.decision_time_s)) {
+    throw InvalidArgument("evaluate: decision_time_s must be a finite time >= 0 s, got " +
+                          std::to_string(options.decision_time_s));
+  }
   Evaluation ev;
   for (std::size_t i = 0; i < r.labels.size(); ++i) {
     if (!r.labels[i]) continue;
@@ -106,6 +111,9 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
     std::size_t labelled = 0, right = 0;
     for (std::size_t s = e.begin; s < e.end; ++s) {
       if (!e.first_verdict && verdicts[s] != ContactClass::kNone) e.first_verdict = verdicts[s];
+      if (verdicts[s] != ContactClass::kNone && r.frames[s].t <= r.frames[onset].t + options.decision_time_s) {
+        e.decision_verdict = verdicts[s];
+      }
       if (isStop(reactions[s])) {
         if (!e.stop_issued && e.truth == ContactClass::kCollision) {
           e.latency_s = std::max(0.0, r.frames[s].t - r.frames[onset].t);

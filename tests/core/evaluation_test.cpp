@@ -107,6 +107,33 @@ TEST(Evaluation, EventsWithoutLabelsAreScoredAgainstTheRecordingKind) {
   EXPECT_EQ(ev.labelled_samples, 0u);  // no instance labels at all
 }
 
+TEST(Evaluation, DecisionVerdictIsTheLatestVerdictUpToOnsetPlusTheDecisionTime) {
+  const Recording r = groundTruth();  // control event: samples 10..29, onset (> 1 N) at sample 13, t = 0.13 s
+  std::vector<ContactClass> v(100, ContactClass::kNone);
+  std::vector<Reaction> re(100, Reaction::kContinue);
+  v[12] = ContactClass::kCollision;
+  for (std::size_t i = 13; i < 16; ++i) v[i] = ContactClass::kTaskContact;
+  // 16, 17: none (a gap in detection keeps the verdict before it)
+  v[18] = ContactClass::kControlContact;
+  for (std::size_t i = 19; i < 30; ++i) v[i] = ContactClass::kTaskContact;
+  EvaluationOptions o;
+  o.decision_time_s = 0.045;  // up to t = 0.175 s: sample 17, the latest verdict is sample 15's
+  Evaluation ev = evaluate(r, v, re, o);
+  EXPECT_EQ(ev.events[0].first_verdict, ContactClass::kCollision);
+  EXPECT_EQ(ev.events[0].decision_verdict, ContactClass::kTaskContact);
+  o.decision_time_s = 0.055;  // up to t = 0.185 s: sample 18
+  ev = evaluate(r, v, re, o);
+  EXPECT_EQ(ev.events[0].decision_verdict, ContactClass::kControlContact);
+  o.decision_time_s = 0.0;  // at onset: sample 13
+  EXPECT_EQ(evaluate(r, v, re, o).events[0].decision_verdict, ContactClass::kTaskContact);
+  // The default (0.3 s) reaches past the event's end: its last verdict.
+  EXPECT_EQ(evaluate(r, v, re).events[0].decision_verdict, ContactClass::kTaskContact);
+  // No verdict inside the collision event: no decision.
+  EXPECT_FALSE(evaluate(r, v, re).events[1].decision_verdict.has_value());
+  o.decision_time_s = -0.1;
+  EXPECT_THROW(evaluate(r, v, re, o), InvalidArgument);
+}
+
 TEST(Evaluation, RejectsGroundTruthOfTheWrongLength) {
   std::vector<ContactClass> v(100, ContactClass::kNone);
   std::vector<Reaction> re(100, Reaction::kContinue);

@@ -412,6 +412,18 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
     }
   }
   EXPECT_GT(classified, 100u);
+  // The verdicts at onset + 300 ms are counted per class beside the first verdicts.
+  EXPECT_NE(b.out.find("verdict at onset + 300 ms right:"), std::string::npos) << b.out;
+  const fs::path figures = dir_ / "figures.json";
+  ASSERT_EQ(reg("evaluate 1 --split all --json " + figures.string()).exit_code, 0);
+  const json fj = json::parse(slurp(figures));
+  std::size_t decided = 0;
+  for (const auto& [name, e] : fj["events"].items()) {
+    ASSERT_TRUE(e.contains("decision_verdict_correct")) << fj.dump();
+    EXPECT_LE(e["decision_verdict_correct"].get<std::size_t>(), e["total"].get<std::size_t>()) << name;
+    decided += e["decision_verdict_correct"].get<std::size_t>();
+  }
+  EXPECT_GT(decided, 0u) << fj.dump();
   const CliRun bad = reg("evaluate 1 --split all --filter -1");
   EXPECT_NE(bad.exit_code, 0);
   const CliRun delay = reg("evaluate 1 --split all --filter 0 --decision-delay 0.1");

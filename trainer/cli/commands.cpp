@@ -389,23 +389,37 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     out << "  task and control events: " << tc_ok << '/' << tc_n << " = " << percent(static_cast<double>(tc_ok) / static_cast<double>(tc_n)) << '\n';
     j["task_control_event_accuracy"] = static_cast<double>(tc_ok) / static_cast<double>(tc_n);
   }
-  // Diagnostic beside the strict metric: the first non-none verdict alone (the decision the
-  // reaction follows), comparable with an event-level single-threshold rule.
-  out << "  first verdict right:";
-  std::size_t first_ok_tc = 0, first_n_tc = 0;
-  for (ContactClass c : kAllContactClasses) {
-    std::size_t ok = 0, n = 0;
-    for (const auto& e : all.events) {
-      if (e.truth != c) continue;
-      ++n;
-      ok += e.first_verdict == c ? 1 : 0;
+  // Diagnostics beside the strict metric: the first non-none verdict alone (the decision the
+  // reaction follows first), and the verdict in force at onset + 300 ms (the decision point of
+  // `cep separability`'s single-threshold rules). Task vs control as balanced accuracy (mean
+  // of the two recalls), as the rules are scored.
+  auto verdictLine = [&](const char* title, const char* key, auto verdictOf) {
+    out << "  " << title << ':';
+    std::optional<double> recall_task, recall_control;
+    for (ContactClass c : kAllContactClasses) {
+      std::size_t ok = 0, n = 0;
+      for (const auto& e : all.events) {
+        if (e.truth != c) continue;
+        ++n;
+        ok += verdictOf(e) == c ? 1 : 0;
+      }
+      if (n == 0) continue;
+      const double recall = static_cast<double>(ok) / static_cast<double>(n);
+      if (c == ContactClass::kTaskContact) recall_task = recall;
+      if (c == ContactClass::kControlContact) recall_control = recall;
+      out << ' ' << toString(c) << ' ' << ok << '/' << n;
+      j["events"][std::string(toString(c))][key] = ok;
     }
-    if (n == 0) continue;
-    if (c == ContactClass::kTaskContact || c == ContactClass::kControlContact) first_ok_tc += ok, first_n_tc += n;
-    out << ' ' << toString(c) << ' ' << ok << '/' << n;
-    j["events"][std::string(toString(c))]["first_verdict_correct"] = ok;
-  }
-  out << '\n';
+    if (recall_task && recall_control) {
+      const double balanced = (*recall_task + *recall_control) / 2.0;
+      out << "; task vs control balanced " << percent(balanced);
+      j[std::string(key) + "_task_control_balanced"] = balanced;
+    }
+    out << '\n';
+  };
+  verdictLine("first verdict right", "first_verdict_correct", [](const EventOutcome& e) { return e.first_verdict; });
+  verdictLine("verdict at onset + 300 ms right", "decision_verdict_correct",
+              [](const EventOutcome& e) { return e.decision_verdict; });
   out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
   out << "  median latency (onset > 1 N to first correct verdict / stop):";
   for (const auto& [name, e] : j["events"].items()) {

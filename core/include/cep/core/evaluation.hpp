@@ -21,6 +21,10 @@ struct EventOutcome {
   ContactClass truth = ContactClass::kNone;
   std::size_t begin = 0, end = 0;       ///< sample range [begin, end)
   std::optional<ContactClass> first_verdict;  ///< first non-none verdict inside the event
+  /// The verdict in force at decision time, onset + EvaluationOptions::decision_time_s: the
+  /// latest non-none verdict from the event's start up to then (the decision point of the
+  /// single-threshold rules of cep::separability, for a like-for-like comparison).
+  std::optional<ContactClass> decision_verdict;
   double labelled_accuracy = 0.0;       ///< share of the event's labelled samples classified correctly
   bool stop_issued = false;             ///< a STOP/RETRACT was commanded inside the event
   bool correct = false;                 ///< strict event accuracy (SPEC §7)
@@ -49,6 +53,7 @@ struct Evaluation {
 struct EvaluationOptions {
   double onset_force_n = 1.0;           ///< [N] true onset: first event sample with contact_force above this
   double min_labelled_accuracy = 0.9;   ///< task/control events need this share of labelled samples right
+  double decision_time_s = 0.3;         ///< [s] after onset: when EventOutcome::decision_verdict is read (>= 0)
 };
 
 /// Scores one recording. `verdicts` and `reactions` have one entry per frame. The class of
