@@ -112,6 +112,15 @@ JointTarget ReactionGovernor::step(const JointTarget& trajectory, const Joints& 
       target.q = hold_q_;
       break;
     case MotionMode::kRetracting:
+      for (std::size_t i = 0; i < kJointCount; ++i) {
+        // Software limit: a joint that would pass it stops there; the others go on.
+        const double bound = kJointLimitRad[i] - kRetractLimitMarginRad;
+        const double next = hold_q_[i] + retract_velocity_[i] * dt;
+        if ((retract_velocity_[i] > 0.0 && next > bound) || (retract_velocity_[i] < 0.0 && next < -bound)) {
+          hold_q_[i] = std::abs(hold_q_[i]) >= bound ? hold_q_[i] : std::copysign(bound, retract_velocity_[i]);
+          retract_velocity_[i] = 0.0;
+        }
+      }
       target.q = hold_q_;
       target.qd = retract_velocity_;
       for (std::size_t i = 0; i < kJointCount; ++i) hold_q_[i] += retract_velocity_[i] * dt;

@@ -97,6 +97,29 @@ TEST(ControllerReactionGovernor, RetractMovesTargetAlongDirectionAtSpeedThenStop
   EXPECT_DOUBLE_EQ(g.trajectoryTime(), 0.0);
 }
 
+TEST(ControllerReactionGovernor, RetractStopsEachJointAtItsSoftwareLimit) {
+  ReactionGovernor g;
+  const double bound2 = kJointLimitRad[1] - ReactionGovernor::kRetractLimitMarginRad;
+  Joints near{};
+  near[1] = bound2 - 0.01;   // joint 2: 0.01 rad before its software limit
+  near[3] = -3.0;            // joint 4: already beyond its limit (-2.09 rad)
+  ReactionCommand r;
+  r.reaction = Reaction::kRetract;
+  r.retract_direction = {0, 1, 0, -1, 0, 0, 1};
+  r.retract_speed_rad_s = 0.1 * std::sqrt(3.0);  // 0.1 rad/s per joint
+  g.apply(r, near);
+  ASSERT_EQ(g.mode(), MotionMode::kRetracting);
+  JointTarget t;
+  for (int k = 0; k < 1000; ++k) t = g.step({}, near, Joints{1, 0, 0, 0, 0, 0, 0}, 0.001);  // 1 s: 0.1 rad per joint
+  EXPECT_DOUBLE_EQ(t.q[1], bound2) << "joint 2 stops at its software limit";
+  EXPECT_EQ(t.qd[1], 0.0);
+  EXPECT_DOUBLE_EQ(t.q[3], -3.0) << "joint 4 is neither driven further out nor pulled back";
+  EXPECT_EQ(t.qd[3], 0.0);
+  EXPECT_NEAR(t.q[6], 0.1 * 0.999, 1e-9) << "joint 7 goes on";
+  EXPECT_NEAR(t.qd[6], 0.1, 1e-12);
+  for (std::size_t i = 0; i < kJointCount; ++i) EXPECT_LE(std::abs(t.q[i]), std::max(kJointLimitRad[i], 3.0));
+}
+
 TEST(ControllerReactionGovernor, ResumeContinuesFromFrozenTimeAndFadesTheOffset) {
   ReactionGovernor g;
   for (int k = 0; k < 100; ++k) g.step(sampleAt(g.trajectoryTime()), {}, {}, 0.001);

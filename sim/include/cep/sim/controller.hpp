@@ -41,6 +41,9 @@ struct JointTarget {
 ///   holding: hold the current target.
 /// - kRetract: the target moves along retract_direction at retract_speed_rad_s for as long as
 ///   kRetract commands arrive (the policy sends them for its retract duration), then a kStop holds.
+///   A joint whose target would pass kRetractLimitMarginRad inside its position limit
+///   (kJointLimitRad) stops there while the others go on; a target already beyond it is not
+///   moved further out (nor pulled back).
 /// - kContinue / kCompliant while holding or retracting: resume the trajectory from the time it
 ///   was frozen at; the offset between the hold position and the trajectory fades out over
 ///   kResumeBlendS. kCompliant sets the stiffness scale, every other command resets it to 1.
@@ -48,6 +51,9 @@ class ReactionGovernor {
  public:
   /// Fade time of the hold-to-trajectory offset after a resume [s].
   static constexpr double kResumeBlendS = 0.5;
+  /// A retract keeps joint targets this far inside the position limits [rad] (5°, a software
+  /// limit inside the mechanical one, as robot controllers set them).
+  static constexpr double kRetractLimitMarginRad = 0.08726646259971647;
   /// Joint speed below which a braking stop latches its hold position [rad/s].
   static constexpr double kBrakeReleaseRadS = 0.05;
 
