@@ -9,7 +9,9 @@
 #include <ctime>
 #include <limits>
 #include <mutex>
+#include <optional>
 #include <set>
+#include <string_view>
 #include <sstream>
 #include <system_error>
 #include <vector>
@@ -113,7 +115,7 @@ CREATE TABLE audit_log (
   reason       TEXT    NOT NULL
 );
 )sql"},
-    // Job ownership: "<hostname>:<pid>" of the process that runs a job ("" for jobs created
+    // Job ownership: "<hostname>:<pid>[:<start time>]" of the process that runs a job ("" for jobs created
     // before v2), so markInterruptedJobs() only ends jobs whose process is gone.
     {2, R"sql(
 ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';
@@ -207,23 +209,66 @@ std::string hostName() {
   return buf;
 }
 
-/// True if `owner` ("<host>:<pid>") certainly names a process that no longer exists: "" (legacy),
-/// or this host and kill(pid, 0) fails with ESRCH. Anything else (live, other host, a pid we
-/// may not signal, an unparsable owner) counts as alive.
+/// The start time of process `pid` (field 22 of /proc/<pid>/stat, clock ticks since boot), or
+/// nullopt if it cannot be read. With the pid it names one process for the life of the machine.
+std::optional<unsigned long long> processStartTime(long long pid) {
+  std::FILE* f = std::fopen(("/proc/" + std::to_string(pid) + "/stat").c_str(), "r");
+  if (f == nullptr) return std::nullopt;
+  char buf[1024] = {};
+  const std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+  std::fclose(f);
+  const std::string_view stat(buf, n);
+  // The command name (field 2) is in parentheses and may hold spaces and ')': skip to the last.
+  const auto close = stat.rfind(')');
+  if (close == std::string_view::npos) return std::nullopt;
+  std::size_t pos = close + 1;
+  for (int field = 3; field <= 22; ++field) {
+    while (pos < stat.size() && stat[pos] == ' ') ++pos;
+    const std::size_t end = std::min(stat.find(' ', pos), stat.size());
+    if (field == 22) {
+      unsigned long long start = 0;
+      auto [ptr, ec] = std::from_chars(stat.data() + pos, stat.data() + end, start);
+      if (ec != std::errc() || ptr != stat.data() + end || pos == end) return std::nullopt;
+      return start;
+    }
+    pos = end;
+  }
+  return std::nullopt;
+}
+
+/// Parses a decimal integer that is the whole of `text`.
+template <typename T>
+std::optional<T> wholeNumber(std::string_view text) {
+  T v{};
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size()) return std::nullopt;
+  return v;
+}
+
+/// True if `owner` ("<host>:<pid>:<start time>", or "<host>:<pid>" from earlier versions)
+/// certainly names a process that no longer exists: "" (legacy), or this host and either
+/// kill(pid, 0) fails with ESRCH or the pid now belongs to a process that started at another
+/// time (the pid was reused). Anything else (live, other host, a pid we may not signal, a start
+/// time we cannot read, an unparsable owner) counts as alive.
 bool ownerIsDead(const std::string& owner, const std::string& this_host) {
   if (owner.empty()) return true;
-  const auto colon = owner.rfind(':');
-  if (colon == std::string::npos) return false;
-  if (owner.compare(0, colon, this_host) != 0 || colon != this_host.size()) return false;
-  long long pid = 0;
-  const char* begin = owner.data() + colon + 1;
-  const char* end = owner.data() + owner.size();
-  auto [ptr, ec] = std::from_chars(begin, end, pid);
-  if (ec != std::errc() || ptr != end || begin == end || pid <= 0 ||
-      pid > static_cast<long long>(std::numeric_limits<pid_t>::max())) {
+  if (owner.size() <= this_host.size() || owner.compare(0, this_host.size(), this_host) != 0 ||
+      owner[this_host.size()] != ':') {
     return false;
   }
-  return kill(static_cast<pid_t>(pid), 0) == -1 && errno == ESRCH;
+  const std::string_view rest = std::string_view(owner).substr(this_host.size() + 1);
+  const auto colon = rest.find(':');
+  const auto pid = wholeNumber<long long>(rest.substr(0, colon));
+  if (!pid || *pid <= 0 || *pid > static_cast<long long>(std::numeric_limits<pid_t>::max())) return false;
+  std::optional<unsigned long long> start;
+  if (colon != std::string_view::npos) {
+    start = wholeNumber<unsigned long long>(rest.substr(colon + 1));
+    if (!start) return false;
+  }
+  if (kill(static_cast<pid_t>(*pid), 0) == -1 && errno == ESRCH) return true;
+  if (!start) return false;
+  const auto now = processStartTime(*pid);
+  return now && *now != *start;
 }
 
 void checkFinishState(std::int64_t id, JobState final_state, const char* function) {
@@ -308,7 +353,9 @@ bool isFinal(JobState s) noexcept {
 }
 
 std::string currentProcessOwner() {
-  return hostName() + ":" + std::to_string(static_cast<long long>(getpid()));
+  const auto pid = static_cast<long long>(getpid());
+  const auto start = processStartTime(pid);
+  return hostName() + ":" + std::to_string(pid) + (start ? ":" + std::to_string(*start) : std::string());
 }
 
 std::string_view toString(ModelStatus s) noexcept {

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <regex>
 #include <sstream>
 #include <stop_token>
@@ -633,8 +634,36 @@ std::string thisHost() {
   return buf;
 }
 
-TEST(RegistryJobs, CurrentProcessOwnerIsHostAndPid) {
-  EXPECT_EQ(currentProcessOwner(), thisHost() + ":" + std::to_string(getpid()));
+/// Field 22 of /proc/self/stat, read independently of the registry: the tokens after the
+/// command name's closing parenthesis start at field 3.
+std::string ownStartTime() {
+  std::ifstream f("/proc/self/stat");
+  std::string all((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::istringstream rest(all.substr(all.rfind(')') + 1));
+  std::string token;
+  for (int field = 3; field <= 22; ++field) rest >> token;
+  return token;
+}
+
+TEST(RegistryJobs, CurrentProcessOwnerIsHostPidAndStartTime) {
+  const std::string start = ownStartTime();
+  ASSERT_FALSE(start.empty());
+  EXPECT_EQ(currentProcessOwner(), thisHost() + ":" + std::to_string(getpid()) + ":" + start);
+}
+
+TEST(RegistryJobs, AJobOfAReusedPidIsInterrupted) {
+  Registry r(":memory:");
+  const std::string me = thisHost() + ":" + std::to_string(getpid());
+  const std::string start = ownStartTime();
+  const auto mine = r.createJob("train", "{}", me + ":" + start);
+  const auto reused = r.createJob("train", "{}", me + ":" + std::to_string(std::stoull(start) + 1));
+  const auto legacy = r.createJob("train", "{}", me);  // no start time: taken for live
+  const auto bad = r.createJob("train", "{}", me + ":soon");
+  EXPECT_EQ(r.markInterruptedJobs("trainer restarted"), 1);
+  EXPECT_EQ(r.job(mine)->state, JobState::kQueued);
+  EXPECT_EQ(r.job(reused)->state, JobState::kInterrupted);
+  EXPECT_EQ(r.job(legacy)->state, JobState::kQueued);
+  EXPECT_EQ(r.job(bad)->state, JobState::kQueued);
 }
 
 TEST(RegistryJobs, OwnerIsStoredAndReplacedByStart) {

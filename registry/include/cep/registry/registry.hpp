@@ -78,14 +78,16 @@ struct JobInfo {
   std::string error;             ///< reason for failed / cancelled / interrupted, else ""
   std::string created_at, started_at, finished_at;  ///< UTC ISO 8601, "" if not yet
   std::optional<std::int64_t> model_version;        ///< the model the job published
-  /// "<hostname>:<pid>" of the process that owns the job (currentProcessOwner()); "" if unknown
+  /// "<hostname>:<pid>:<start time>" of the process that owns the job (currentProcessOwner());
+  /// "<hostname>:<pid>" from earlier versions; "" if unknown
   /// (legacy jobs, or created and started without an owner).
   std::string owner;
 };
 
-/// "<hostname>:<pid>" of the calling process (gethostname(), getpid()): the owner a process
-/// records on the jobs it creates or runs, so that markInterruptedJobs() in another process can
-/// tell whether they are still alive.
+/// "<hostname>:<pid>:<start time>" of the calling process (gethostname(), getpid(), field 22 of
+/// /proc/self/stat: clock ticks since boot; without it if /proc cannot be read): the owner a
+/// process records on the jobs it creates or runs, so that markInterruptedJobs() in another
+/// process can tell whether they are still alive, even after their pid was reused.
 std::string currentProcessOwner();
 
 /// staged (published, not serving) -> active (the one model servers serve) -> retired.
@@ -235,13 +237,13 @@ class Registry {
   std::vector<JobInfo> listJobs() const;  ///< by id
   /// In one transaction, marks interrupted with `reason` every queued or running job whose owner
   /// is dead (a trainer calls this when it starts): the owner is "" (legacy / unknown), or it
-  /// names this host (gethostname()) and a process id for which kill(pid, 0) fails with ESRCH.
+  /// names this host (gethostname()) and a process id for which kill(pid, 0) fails with ESRCH,
+  /// or whose process started at another time than the owner records (the pid was reused).
   /// Jobs of live processes (including the caller's own) and of other hosts, and jobs whose owner
-  /// is not "<host>:<positive pid>", are left alone. Returns how many were marked.
-  /// Caveat (pid reuse): if the owner died and its pid was since reused by another live process,
-  /// the job is taken for live and stays queued/running until that process ends; likewise a
-  /// process in another pid namespace with the same hostname cannot be told apart. Such jobs can
-  /// be ended explicitly with finishJob() / finishJobIfActive().
+  /// is not "<host>:<positive pid>[:<start time>]", are left alone. Returns how many were marked.
+  /// Caveat: an owner without a start time (written by earlier versions) whose pid was reused is
+  /// taken for live; a process in another pid namespace with the same hostname cannot be told
+  /// apart. Such jobs can be ended explicitly with finishJob() / finishJobIfActive().
   int markInterruptedJobs(const std::string& reason);
 
   // --- Models --------------------------------------------------------------------------------
