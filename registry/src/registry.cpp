@@ -115,8 +115,8 @@ CREATE TABLE audit_log (
   reason       TEXT    NOT NULL
 );
 )sql"},
-    // Job ownership: "<hostname>:<pid>[:<start time>]" of the process that runs a job ("" for jobs created
-    // before v2), so markInterruptedJobs() only ends jobs whose process is gone.
+    // Job ownership: "<hostname>:<pid>[:<start time>]" of the process that runs a job ("" for
+    // jobs created before v2), so markInterruptedJobs() only ends jobs whose process is gone.
     {2, R"sql(
 ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';
 )sql"},
