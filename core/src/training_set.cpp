@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <string>
+#include <vector>
 
 #include "cep/core/error.hpp"
 
@@ -21,7 +22,7 @@ std::optional<ContactClass> recordingClass(const Recording& r) {
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
                         std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
-                        bool skip_unlabelled_contact) {
+                        bool skip_unlabelled_contact, std::size_t contact_horizon) {
   if (stride == 0) throw InvalidArgument("training windows: stride must be at least 1");
   if (features.rows() + first_sample > recording.frames.size()) {
     throw InvalidArgument("training windows: " + std::to_string(features.rows()) + " feature rows from sample " +
@@ -31,6 +32,16 @@ void appendEventWindows(TrainingSet& set, const Recording& recording, const Feat
   const bool has_labels = !recording.labels.empty();
   const bool has_events = !recording.events.empty();
   const std::size_t end_sample = first_sample + features.rows();
+  // Start of the contact run each sample belongs to (same event id and label), for the horizon.
+  std::vector<std::size_t> run_start;
+  if (contact_horizon > 0 && (has_labels || has_events)) {
+    run_start.resize(recording.frames.size());
+    for (std::size_t s = 0; s < run_start.size(); ++s) {
+      const bool same = s > 0 && (!has_events || recording.events[s] == recording.events[s - 1]) &&
+                        (!has_labels || recording.labels[s] == recording.labels[s - 1]);
+      run_start[s] = same ? run_start[s - 1] : s;
+    }
+  }
   for (const ContactEvent& e : events) {
     const std::size_t begin = std::max(e.begin, first_sample);
     for (std::size_t s = begin; s < std::min(e.end, end_sample); s += stride) {
@@ -47,6 +58,10 @@ void appendEventWindows(TrainingSet& set, const Recording& recording, const Feat
         }
       }
       if (!label) continue;
+      if (contact_horizon > 0 && (*label == ContactClass::kTaskContact || *label == ContactClass::kControlContact)) {
+        const std::size_t start = run_start.empty() ? e.begin : run_start[s];
+        if (s - start >= contact_horizon) continue;
+      }
       set.x.appendRow(features.row(s - first_sample));
       set.y.push_back(toId(*label));
       set.group.push_back(group);

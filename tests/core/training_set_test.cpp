@@ -106,6 +106,50 @@ TEST(TrainingSet, MixedRecordingUsesGroundTruthLabels) {
   EXPECT_EQ(set.count(ContactClass::kControlContact), 5u);
 }
 
+TEST(TrainingSet, ContactHorizonKeepsTheFirstSamplesOfEachContactRun) {
+  // A task contact at 5..15 with a hand (control) from 15 to 30 in the same event, then a
+  // collision at 32..40 (all labelled): a horizon of 4 samples keeps task 5..8 and control
+  // 15..18, and every collision and none window.
+  Recording r = recordingOf(45, "mixed");
+  r.labels.assign(45, ContactClass::kNone);
+  r.events.assign(45, 0);
+  auto mark = [&](std::size_t a, std::size_t b, ContactClass c, int id) {
+    for (std::size_t i = a; i < b; ++i) {
+      r.labels[i] = c;
+      r.events[i] = id;
+    }
+  };
+  mark(5, 15, ContactClass::kTaskContact, 1);
+  mark(15, 30, ContactClass::kControlContact, 1);
+  mark(32, 40, ContactClass::kCollision, 2);
+  const std::vector<ContactEvent> events{{2, 31}, {31, 44}};
+  TrainingSet all, early;
+  appendEventWindows(all, r, rowsNumbered(45, 0), 0, events, recordingClass(r), 1, 0);
+  appendEventWindows(early, r, rowsNumbered(45, 0), 0, events, recordingClass(r), 1, 0, false, 4);
+  EXPECT_EQ(all.count(ContactClass::kTaskContact), 10u);
+  EXPECT_EQ(all.count(ContactClass::kControlContact), 15u);
+  EXPECT_EQ(early.count(ContactClass::kTaskContact), 4u);
+  EXPECT_EQ(early.count(ContactClass::kControlContact), 4u);
+  EXPECT_EQ(early.count(ContactClass::kCollision), all.count(ContactClass::kCollision));
+  EXPECT_EQ(early.count(ContactClass::kNone), all.count(ContactClass::kNone));
+  for (std::size_t i = 0; i < early.size(); ++i) {
+    const std::size_t s = early.sample[i];
+    if (early.y[i] == toId(ContactClass::kTaskContact)) {
+      EXPECT_TRUE(s >= 5 && s < 9) << s;
+    }
+    if (early.y[i] == toId(ContactClass::kControlContact)) {
+      EXPECT_TRUE(s >= 15 && s < 19) << s;
+    }
+  }
+  // Without ground truth the horizon counts from the detected event's start.
+  const Recording plain = recordingOf(40, "control_contact");
+  TrainingSet p;
+  appendEventWindows(p, plain, rowsNumbered(40, 0), 0, std::vector<ContactEvent>{{10, 30}}, recordingClass(plain), 2, 0,
+                     false, 5);
+  ASSERT_EQ(p.size(), 3u);  // samples 10, 12, 14
+  EXPECT_EQ(p.sample.back(), 14u);
+}
+
 TEST(TrainingSet, RejectsZeroStrideAndMismatchedFeatures) {
   const Recording r = recordingOf(10, "collision");
   TrainingSet set;

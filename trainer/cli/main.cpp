@@ -60,6 +60,10 @@ int main(int argc, char** argv) {
       train->add_option("--train-unlabelled-contact", to.spec.train_unlabelled_contact,
                         "Train on in-contact windows without a ground-truth label, e.g. a collision after its first 200 ms (true/false)")
           ->capture_default_str();
+  auto* horizon_opt =
+      train->add_option("--contact-horizon", to.spec.contact_horizon_s,
+                        "Task and control windows only from the first S seconds of each contact (0 = the whole event)")
+          ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");
   train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);
@@ -150,6 +154,7 @@ int main(int argc, char** argv) {
         if (analysis_opt->count()) merged.analysis = true;
         if (balance_opt->count()) merged.balance_classes = to.spec.balance_classes;
         if (unlabelled_opt->count()) merged.train_unlabelled_contact = to.spec.train_unlabelled_contact;
+        if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;
       } else {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -191,8 +192,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       const FeatureMatrix x = extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
+      const auto horizon = static_cast<std::size_t>(std::llround(config.contact_horizon_s * fc.sample_rate_hz));
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
-                         !config.train_unlabelled_contact);
+                         !config.train_unlabelled_contact, horizon);
       appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
     }
     lr.events.insert(lr.events.end(), events.begin(), events.end());

@@ -256,6 +256,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.min_segment = spec.min_segment;
   lc.dbm_none_factor = spec.dbm_none_factor;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
+  lc.contact_horizon_s = spec.contact_horizon_s;
   lc.threads = spec.threads;
   if (!spec.reviewed_segments_csv.empty()) lc.reviewed = parseSegmentsCsv(spec.reviewed_segments_csv, "reviewed segments");
   return lc;
@@ -290,6 +291,9 @@ void TrainingSpec::validate() const {
   if (min_segment == 0) throw InvalidArgument("training spec: min_segment must be at least 1 sample");
   if (!(dbm_none_factor > 0.0 && dbm_none_factor <= 1.0)) {
     throw InvalidArgument("training spec: dbm_none_factor must be in (0, 1]");
+  }
+  if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
+    throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");
   }
   if (folds < 2 || folds > 100) throw InvalidArgument("training spec: folds must be in [2, 100], got " + std::to_string(folds));
   if (log2_c.empty()) throw InvalidArgument("training spec: log2_c grid is empty");
@@ -342,6 +346,8 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
     } else if (key == "train_unlabelled_contact") {
       if (!v.is_boolean()) specError(path, "expected true or false");
       s.train_unlabelled_contact = v.get<bool>();
+    } else if (key == "contact_horizon_s") {
+      s.contact_horizon_s = getNumber(v, path);
     } else if (key == "stride") {
       s.stride = getCount(v, path);
     } else if (key == "balance_classes") {
@@ -401,6 +407,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"min_segment", s.min_segment},
             {"dbm_none_factor", s.dbm_none_factor},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
+            {"contact_horizon_s", s.contact_horizon_s},
             {"stride", s.stride},
             {"balance_classes", s.balance_classes},
             {"folds", s.folds},

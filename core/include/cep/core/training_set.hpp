@@ -41,10 +41,15 @@ std::optional<ContactClass> recordingClass(const Recording& r);
 /// Windows whose label would be unknown (no class for a mixed recording) are skipped, and with
 /// `skip_unlabelled_contact` so are windows in true contact whose ground-truth label is empty
 /// (the part of a collision after its initial impact, SPEC §7, which the scoring ignores too).
+/// With `contact_horizon` > 0 [samples], a window labelled task_contact or control_contact is
+/// kept only if it ends within that many samples of the start of its contact: the run of
+/// samples with the same ground-truth event id and label (without ground truth, the detected
+/// event's start), so a hand contact that begins during a task contact has its own start.
+/// `none` and `collision` windows are not limited.
 /// Throws InvalidArgument on stride 0 or a feature matrix that does not fit the recording.
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
                         std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
-                        bool skip_unlabelled_contact = false);
+                        bool skip_unlabelled_contact = false, std::size_t contact_horizon = 0);
 
 }  // namespace cep

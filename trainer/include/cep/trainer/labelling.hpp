@@ -60,6 +60,11 @@ struct LabellingConfig {
   /// them. Open-loop recordings keep pressing after a collision; a robot running CEP stops.
   /// Default: SPEC §6 (train them); docs/training.md has the measured trade-off.
   bool train_unlabelled_contact = true;
+  /// Task and control windows only from the first this many seconds of each contact (0: the
+  /// whole event, SPEC §6). The verdict that matters is the one early in a contact; training on
+  /// long steady presses and pushes weighs the classifier towards their middle. docs/training.md
+  /// has the measured effect.
+  double contact_horizon_s = 0.0;
   unsigned threads = 0;           ///< recordings labelled in parallel (0 = all cores)
   /// Reviewed segments (TBM): a recording named here takes its windows from these segments and
   /// their labels instead of the detector and its ground truth.

@@ -41,6 +41,7 @@ struct TrainingSpec {
   std::size_t min_segment = 10;         ///< [samples] shortest changepoint segment (DBM)
   double dbm_none_factor = 0.5;         ///< DBM `none` windows from detections at this fraction of the threshold (see labelling.hpp)
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
+  double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
   std::size_t stride = 10;              ///< [samples] between training windows inside an event (20 ms at 500 Hz)
   bool balance_classes = true;          ///< weight C per class by (rows / (classes * rows of class))
   int folds = 10;                       ///< k of the k-fold cross-validation
