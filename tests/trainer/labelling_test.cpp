@@ -88,6 +88,46 @@ TEST(Labelling, StrideThinsTheWindowsOfAnEvent) {
   EXPECT_LE(sparse.set.size(), dense.set.size() / 5 + events);
 }
 
+TEST(Labelling, ContactHorizonLimitsTaskAndControlWindowsOnly) {
+  Fixture f(DetectionMethod::kTbm);
+  f.config.stride = 1;
+  const Labelling whole = labelRecordings(f.inputs, f.config);
+  f.config.contact_horizon_s = 0.05;
+  const Labelling early = labelRecordings(f.inputs, f.config);
+  for (ContactClass c : {ContactClass::kNone, ContactClass::kCollision}) {
+    EXPECT_EQ(early.set.count(c), whole.set.count(c)) << toString(c);
+  }
+  const std::size_t tc_whole = whole.set.count(ContactClass::kTaskContact) + whole.set.count(ContactClass::kControlContact);
+  const std::size_t tc_early = early.set.count(ContactClass::kTaskContact) + early.set.count(ContactClass::kControlContact);
+  ASSERT_GT(tc_early, 0u);
+  EXPECT_LT(tc_early, tc_whole);
+  // Each task/control window ends within 0.05 s of the start of its contact run.
+  for (std::size_t row = 0; row < early.set.size(); ++row) {
+    const int y = early.set.y[row];
+    if (y != toId(ContactClass::kTaskContact) && y != toId(ContactClass::kControlContact)) continue;
+    const Recording& r = *f.inputs[early.set.group[row]].recording;
+    std::size_t start = early.set.sample[row];
+    while (start > 0 && r.events[start - 1] == r.events[start] && r.labels[start - 1] == r.labels[start]) --start;
+    EXPECT_LT(r.frames[early.set.sample[row]].t - r.frames[start].t, 0.05 - 1e-9) << f.inputs[early.set.group[row]].name;
+  }
+  // A reviewed segment (no ground truth) counts from the segment's start.
+  std::size_t control = 0;
+  for (std::size_t i = 0; i < f.inputs.size(); ++i) {
+    if (f.inputs[i].name == "task_0_control") control = i;
+  }
+  const ContactEvent seg = whole.recordings[control].events.at(0);
+  f.config.reviewed = {{"task_0_control", seg, ContactClass::kControlContact}};
+  const Labelling reviewed = labelRecordings(f.inputs, f.config);
+  std::size_t rows = 0;
+  for (std::size_t row = 0; row < reviewed.set.size(); ++row) {
+    if (reviewed.set.group[row] != control) continue;
+    ++rows;
+    const Recording& r = *f.inputs[control].recording;
+    EXPECT_LT(r.frames[reviewed.set.sample[row]].t - r.frames[seg.begin].t, 0.05 - 1e-9);
+  }
+  EXPECT_GT(rows, 0u);
+}
+
 TEST(Labelling, RunsInParallelWithTheSameResult) {
   Fixture f(DetectionMethod::kTbm);
   f.config.threads = 1;

@@ -160,6 +160,11 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       }
       reviewed.push_back(&seg);
     }
+    // The contact horizon in samples at this recording's rate (at least 1 when set).
+    const std::size_t horizon =
+        config.contact_horizon_s > 0.0
+            ? std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(config.contact_horizon_s * r.sampleRateHz())))
+            : 0;
     if (!reviewed.empty()) {
       // The person's labels replace detector and ground truth: label a copy without ground truth.
       Recording unlabelled = r;
@@ -170,7 +175,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       const FeatureMatrix x = extractFeatures(unlabelled, fc, config.channels);
       for (const ReviewedSegment* seg : reviewed) {
         const ContactEvent e[] = {seg->event};
-        appendEventWindows(parts[i], unlabelled, x, fc.window - 1, e, seg->label, config.stride, i);
+        appendEventWindows(parts[i], unlabelled, x, fc.window - 1, e, seg->label, config.stride, i, false, horizon);
         lr.events.push_back(seg->event);
       }
       lr.note = "labelled from " + std::to_string(reviewed.size()) + " reviewed segments";
@@ -192,7 +197,6 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       const FeatureMatrix x = extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
-      const auto horizon = static_cast<std::size_t>(std::llround(config.contact_horizon_s * fc.sample_rate_hz));
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
                          !config.train_unlabelled_contact, horizon);
       appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
