@@ -15,8 +15,11 @@ void VerdictFilterConfig::validate() const {
   if (!std::isfinite(decision_delay_s) || decision_delay_s < 0.0) {
     throw InvalidArgument("verdict filter: decision_delay_s must be finite and >= 0, got " + std::to_string(decision_delay_s));
   }
-  if (decision_delay_s > 0.0 && time_constant_s <= 0.0) {
-    throw InvalidArgument("verdict filter: decision_delay_s needs time_constant_s > 0");
+  if (mode != VerdictFilterMode::kEvidence && mode != VerdictFilterMode::kVote) {
+    throw InvalidArgument("verdict filter: unknown mode " + std::to_string(static_cast<int>(mode)));
+  }
+  if (decision_delay_s > 0.0 && mode == VerdictFilterMode::kEvidence && time_constant_s <= 0.0) {
+    throw InvalidArgument("verdict filter: decision_delay_s needs time_constant_s > 0 (or the vote mode)");
   }
 }
 
@@ -41,15 +44,33 @@ VerdictFilter::VerdictFilter(const VerdictFilterConfig& config, double sample_ra
 
 ContactClass VerdictFilter::update(ContactClass frame_verdict,
                                    const std::array<double, kContactClassCount>& probability) noexcept {
-  if (config_.time_constant_s <= 0.0) return frame_verdict;
+  const bool vote = config_.mode == VerdictFilterMode::kVote;
+  if (!vote && config_.time_constant_s <= 0.0) return frame_verdict;
   ++event_frames_;
-  for (std::size_t c = 0; c < kContactClassCount; ++c) {
-    if (known_[c]) evidence_[c] = decay_ * evidence_[c] + std::log(std::max(probability[c], 1e-9));
+  const auto own = static_cast<std::size_t>(toId(frame_verdict));
+  if (vote) {
+    if (frame_verdict != ContactClass::kNone && own < kContactClassCount && known_[own]) evidence_[own] += 1.0;
+  } else {
+    for (std::size_t c = 0; c < kContactClassCount; ++c) {
+      if (known_[c]) evidence_[c] = decay_ * evidence_[c] + std::log(std::max(probability[c], 1e-9));
+    }
   }
   if (config_.collision_immediate && frame_verdict == ContactClass::kCollision) return frame_verdict;
   std::size_t best = first_known_;
-  for (std::size_t c = first_known_ + 1; c < kContactClassCount; ++c) {
-    if (known_[c] && evidence_[c] > evidence_[best]) best = c;
+  if (vote) {
+    // The most-named class other than none; none while no window has named one.
+    best = toId(ContactClass::kNone);
+    double most = 0.0;
+    for (std::size_t c = 0; c < kContactClassCount; ++c) {
+      if (known_[c] && c != static_cast<std::size_t>(toId(ContactClass::kNone)) && evidence_[c] > most) {
+        most = evidence_[c];
+        best = c;
+      }
+    }
+  } else {
+    for (std::size_t c = first_known_ + 1; c < kContactClassCount; ++c) {
+      if (known_[c] && evidence_[c] > evidence_[best]) best = c;
+    }
   }
   const auto verdict = static_cast<ContactClass>(best);
   if (event_frames_ <= delay_frames_ && verdict != ContactClass::kCollision) return ContactClass::kNone;

@@ -112,6 +112,33 @@ TEST(VerdictFilter, OnlyTheModelsClassesCanWin) {
   EXPECT_EQ(f.evidence()[1], 0.0);
 }
 
+TEST(VerdictFilter, VoteModeTakesTheMostNamedClassOfTheEvent) {
+  VerdictFilter f({.mode = VerdictFilterMode::kVote}, kRate, kTbmClasses);
+  const P any{0.25, 0.25, 0.25, 0.25};  // probabilities do not matter to the vote
+  EXPECT_EQ(f.update(ContactClass::kNone, any), ContactClass::kNone) << "no class named yet";
+  EXPECT_EQ(f.update(ContactClass::kControlContact, any), ContactClass::kControlContact);
+  EXPECT_EQ(f.update(ContactClass::kTaskContact, any), ContactClass::kTaskContact) << "1 : 1, the lower id";
+  EXPECT_EQ(f.update(ContactClass::kNone, any), ContactClass::kTaskContact) << "none is not a vote";
+  EXPECT_EQ(f.update(ContactClass::kControlContact, any), ContactClass::kControlContact) << "2 : 1";
+  EXPECT_EQ(f.update(ContactClass::kTaskContact, any), ContactClass::kTaskContact) << "2 : 2";
+  EXPECT_EQ(f.update(ContactClass::kControlContact, any), ContactClass::kControlContact) << "3 : 2";
+  EXPECT_EQ(f.evidence()[1], 2.0);
+  EXPECT_EQ(f.evidence()[2], 3.0);
+  EXPECT_EQ(f.evidence()[0], 0.0);
+  // A collision window stops at once and counts as a vote.
+  EXPECT_EQ(f.update(ContactClass::kCollision, any), ContactClass::kCollision);
+  EXPECT_EQ(f.evidence()[3], 1.0);
+  EXPECT_EQ(f.update(ContactClass::kTaskContact, any), ContactClass::kTaskContact) << "task 3 : control 3, the lower id";
+  f.endEvent();
+  EXPECT_EQ(f.update(ContactClass::kNone, any), ContactClass::kNone);
+  EXPECT_EQ(f.evidence(), (P{0, 0, 0, 0}));
+  // With a decision delay, task and control are held back; the vote still counts them.
+  VerdictFilter d({.mode = VerdictFilterMode::kVote, .decision_delay_s = 0.004}, kRate, kTbmClasses);  // 2 frames
+  EXPECT_EQ(d.update(ContactClass::kControlContact, any), ContactClass::kNone);
+  EXPECT_EQ(d.update(ContactClass::kControlContact, any), ContactClass::kNone);
+  EXPECT_EQ(d.update(ContactClass::kTaskContact, any), ContactClass::kControlContact);
+}
+
 TEST(VerdictFilter, RejectsBadConfigsNamingTheField) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const std::vector<std::pair<VerdictFilterConfig, std::string>> bad = {

@@ -424,6 +424,11 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
     decided += e["decision_verdict_correct"].get<std::size_t>();
   }
   EXPECT_GT(decided, 0u) << fj.dump();
+  // The vote mode of the event filter runs; an unknown mode is refused by the parser.
+  const CliRun vote = reg("evaluate 1 --split all --filter-mode vote");
+  ASSERT_EQ(vote.exit_code, 0) << where(vote);
+  EXPECT_NE(vote.out.find("verdict at onset + 300 ms right:"), std::string::npos);
+  EXPECT_NE(reg("evaluate 1 --split all --filter-mode majority").exit_code, 0);
   const CliRun bad = reg("evaluate 1 --split all --filter -1");
   EXPECT_NE(bad.exit_code, 0);
   const CliRun delay = reg("evaluate 1 --split all --filter 0 --decision-delay 0.1");

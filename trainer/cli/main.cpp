@@ -96,6 +96,7 @@ int main(int argc, char** argv) {
   double eval_filter = -1.0;
   bool eval_filter_collisions = false;
   double eval_delay = -1.0;
+  std::string eval_filter_mode;
   auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
   evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
   evaluate->add_option("--split", eo.split, "Registry recordings to replay: test, train or all")->capture_default_str();
@@ -108,6 +109,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   evaluate->add_option("--filter", eval_filter, "Event filter time constant [s] (0 = each window's own verdict; default: the pipeline's)")
       ->check(CLI::NonNegativeNumber);
+  evaluate->add_option("--filter-mode", eval_filter_mode,
+                       "Event filter: evidence (leaky sum of log-probabilities, the default) or vote (the class most windows named)")
+      ->check(CLI::IsMember({"evidence", "vote"}));
   evaluate->add_flag("--filter-collisions", eval_filter_collisions,
                      "Let the event filter weigh collision verdicts too (default: a collision window stops at once)");
   evaluate->add_option("--decision-delay", eval_delay, "Event filter: hold back task/control verdicts this long after an event starts [s]")
@@ -184,8 +188,9 @@ int main(int argc, char** argv) {
       if (!eval_json.empty()) eo.json_out = eval_json;
       if (!eval_dump.empty()) eo.dump_dir = eval_dump;
       if (eval_hold >= 0) eo.hold_frames = static_cast<std::size_t>(eval_hold);
-      if (eval_filter >= 0.0 || eval_filter_collisions || eval_delay >= 0.0) {
+      if (eval_filter >= 0.0 || eval_filter_collisions || eval_delay >= 0.0 || !eval_filter_mode.empty()) {
         cep::VerdictFilterConfig filter;
+        if (eval_filter_mode == "vote") filter.mode = cep::VerdictFilterMode::kVote;
         if (eval_filter >= 0.0) filter.time_constant_s = eval_filter;
         filter.collision_immediate = !eval_filter_collisions;
         if (eval_delay >= 0.0) filter.decision_delay_s = eval_delay;

@@ -9,14 +9,25 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 
 #include "cep/core/contact_class.hpp"
 
 namespace cep {
 
+/// How the windows of an event are combined.
+enum class VerdictFilterMode : std::uint8_t {
+  kEvidence = 0,  ///< leaky sum of log-probabilities (time_constant_s)
+  kVote = 1,      ///< the class most windows of the event have named so far (none not counted)
+};
+
 /// Plain value; validate() before use (VerdictFilter's constructor does).
 struct VerdictFilterConfig {
+  /// kEvidence (default) or kVote: the verdict is the non-`none` class the event's windows have
+  /// named most often so far (ties: the lower class id; `none` while no window has named a
+  /// class). time_constant_s is not used by kVote.
+  VerdictFilterMode mode = VerdictFilterMode::kEvidence;
   /// Time constant of the leaky evidence sum [s]: on every classified frame of an event each
   /// class's evidence E_c <- lambda * E_c + ln max(p_c, 1e-9), lambda = exp(-dt / time_constant_s),
   /// and the verdict is argmax E_c (ties: the lower class id). 0 = no filter: the verdict is each
@@ -27,7 +38,7 @@ struct VerdictFilterConfig {
   bool collision_immediate = true;
   /// For this long after the classifier starts on an event [s], a task or control verdict is
   /// held back (reported as `none`) while the evidence gathers; collisions are not held back.
-  /// Needs time_constant_s > 0. >= 0.
+  /// Needs an active filter (kVote, or time_constant_s > 0). >= 0.
   double decision_delay_s = 0.0;
 
   /// Throws InvalidArgument naming the field that is out of range or not finite.
@@ -49,7 +60,8 @@ class VerdictFilter {
   void endEvent() noexcept;
 
   const VerdictFilterConfig& config() const noexcept { return config_; }
-  /// E_c of the current event, by class id (0 for classes the model does not know).
+  /// E_c of the current event, by class id (0 for classes the model does not know); kVote: the
+  /// number of windows that named each class.
   const std::array<double, kContactClassCount>& evidence() const noexcept { return evidence_; }
 
  private:
