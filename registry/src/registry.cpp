@@ -209,6 +209,15 @@ std::string hostName() {
   return buf;
 }
 
+/// Parses a decimal integer that is the whole of `text`.
+template <typename T>
+std::optional<T> wholeNumber(std::string_view text) {
+  T v{};
+  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size()) return std::nullopt;
+  return v;
+}
+
 /// The start time of process `pid` (field 22 of /proc/<pid>/stat, clock ticks since boot), or
 /// nullopt if it cannot be read. With the pid it names one process for the life of the machine.
 std::optional<unsigned long long> processStartTime(long long pid) {
@@ -225,24 +234,10 @@ std::optional<unsigned long long> processStartTime(long long pid) {
   for (int field = 3; field <= 22; ++field) {
     while (pos < stat.size() && stat[pos] == ' ') ++pos;
     const std::size_t end = std::min(stat.find(' ', pos), stat.size());
-    if (field == 22) {
-      unsigned long long start = 0;
-      auto [ptr, ec] = std::from_chars(stat.data() + pos, stat.data() + end, start);
-      if (ec != std::errc() || ptr != stat.data() + end || pos == end) return std::nullopt;
-      return start;
-    }
+    if (field == 22) return wholeNumber<unsigned long long>(stat.substr(pos, end - pos));
     pos = end;
   }
   return std::nullopt;
-}
-
-/// Parses a decimal integer that is the whole of `text`.
-template <typename T>
-std::optional<T> wholeNumber(std::string_view text) {
-  T v{};
-  auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-  if (text.empty() || ec != std::errc() || ptr != text.data() + text.size()) return std::nullopt;
-  return v;
 }
 
 /// True if `owner` ("<host>:<pid>:<start time>", or "<host>:<pid>" from earlier versions)
@@ -309,13 +304,9 @@ ModelInfo readModel(const Statement& st) {
 int parseContacts(const Recording& r, const std::string& name) {
   const auto value = r.meta("contacts");
   if (!value) return -1;
-  int n = -1;
-  const char* end = value->data() + value->size();
-  auto [ptr, ec] = std::from_chars(value->data(), end, n);
-  if (ec != std::errc() || ptr != end || n < 0) {
-    throw RecordingError(name, 0, "metadata contacts '" + *value + "' is not a non-negative integer");
-  }
-  return n;
+  const auto n = wholeNumber<int>(*value);
+  if (!n || *n < 0) throw RecordingError(name, 0, "metadata contacts '" + *value + "' is not a non-negative integer");
+  return *n;
 }
 
 }  // namespace
