@@ -34,6 +34,12 @@ struct Fixture {
     }
     throw std::runtime_error("no " + name);
   }
+  std::size_t indexOf(const std::string& name) const {
+    for (std::size_t i = 0; i < inputs.size(); ++i) {
+      if (inputs[i].name == name) return i;
+    }
+    throw std::runtime_error("no input " + name);
+  }
 };
 
 bool inTrueContact(const Recording& r, std::size_t s) { return !r.events.empty() && r.events[s] != 0; }
@@ -111,10 +117,7 @@ TEST(Labelling, ContactHorizonLimitsTaskAndControlWindowsOnly) {
     EXPECT_LT(r.frames[early.set.sample[row]].t - r.frames[start].t, 0.05 - 1e-9) << f.inputs[early.set.group[row]].name;
   }
   // A reviewed segment (no ground truth) counts from the segment's start.
-  std::size_t control = 0;
-  for (std::size_t i = 0; i < f.inputs.size(); ++i) {
-    if (f.inputs[i].name == "task_0_control") control = i;
-  }
+  const std::size_t control = f.indexOf("task_0_control");
   const ContactEvent seg = whole.recordings[control].events.at(0);
   f.config.reviewed = {{"task_0_control", seg, ContactClass::kControlContact}};
   const Labelling reviewed = labelRecordings(f.inputs, f.config);
@@ -208,10 +211,7 @@ TEST(Labelling, ReviewedSegmentsReplaceDetectorAndGroundTruth) {
   const Labelling detected = labelRecordings(f.inputs, f.config);
   // A person relabels the control recording: its first segment is a false detection, the
   // second a collision.
-  std::size_t control = 0;
-  for (std::size_t i = 0; i < f.inputs.size(); ++i) {
-    if (f.inputs[i].name == "task_0_control") control = i;
-  }
+  const std::size_t control = f.indexOf("task_0_control");
   const auto& ev = detected.recordings[control].events;
   ASSERT_GE(ev.size(), 2u);
   f.config.reviewed = {{"task_0_control", ev[0], ContactClass::kNone}, {"task_0_control", ev[1], ContactClass::kCollision}};
