@@ -111,6 +111,10 @@ std::vector<std::string> forEachRecording(const fs::path& dir, const std::option
           << ")\n";
       continue;
     }
+    if (isTaskReference(l.rec)) {
+      log << "[" << i + 1 << "/" << listed.size() << "] " << l.name << ": skipped (the reference run of its task)\n";
+      continue;
+    }
     const std::string detail = each(kept, l);
     names.push_back(l.name);
     ++kept;

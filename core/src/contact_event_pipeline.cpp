@@ -136,6 +136,11 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
     s.frame_verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
     s.verdict = filter_.update(s.frame_verdict, s.probability);
     s.classified = true;
+    // HYBRID: a deviation the DBM classifier rejects as no human contact, while the threshold
+    // detector sees contact, is the task's own contact (thesis, future work).
+    if (a.method == DetectionMethod::kHybrid && s.verdict == ContactClass::kNone && tbm_flag) {
+      s.verdict = ContactClass::kTaskContact;
+    }
   } else if (a.method == DetectionMethod::kHybrid && tbm_flag && !dbm_flag) {
     s.verdict = ContactClass::kTaskContact;  // a deviation the reference run explains: part of the task
   }

@@ -19,6 +19,14 @@ std::optional<ContactClass> recordingClass(const Recording& r) {
   return parseContactClass(*kind);  // task_contact, control_contact, collision; mixed -> nullopt
 }
 
+bool isTaskReference(const Recording& r) {
+  return r.meta("role").value_or("") == "reference" && referenceHasTaskContacts(r);
+}
+
+bool referenceHasTaskContacts(const Recording& reference) {
+  return reference.meta("kind").value_or("free_air") != "free_air";
+}
+
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
                         std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,

@@ -196,6 +196,36 @@ Plan referenceOf(const Plan& p, std::uint64_t seed) {
   return r;
 }
 
+// The reference of a task-contact scenario (thesis §2.2: "task-contacts are part of the reference
+// sample ... once run without human interaction"): the same trajectory in the same world, the
+// table and boxes kept, no dummy and no hand forces; another seed, and the workpieces as a person
+// sets them up again for another run: the table top within ±1 mm of its height, each box within
+// ±3 mm and its friction, and the table's, within ±10 %.
+Plan taskReferenceOf(const Plan& p, std::uint64_t seed) {
+  Plan r = referenceOf(p, seed);
+  Rng rng(mix(seed ^ 0x7A5C'0F0EULL));
+  r.s.kind = "task_contact";
+  r.s.table = p.s.table;
+  r.s.table.center_m[2] += rng.uniform(-0.001, 0.001);
+  r.s.table.friction *= rng.uniform(0.9, 1.1);
+  r.s.boxes = p.s.boxes;
+  for (BoxSpec& b : r.s.boxes) {
+    b.pos_m[0] += rng.uniform(-0.003, 0.003);
+    b.pos_m[1] += rng.uniform(-0.003, 0.003);
+    b.friction *= rng.uniform(0.9, 1.1);
+  }
+  // Its contacts: the task's own, not the hand forces of the recording.
+  r.contacts.clear();
+  for (const Interval& c : p.contacts) {
+    const bool hand = std::any_of(p.s.interactions.begin(), p.s.interactions.end(), [&](const Interaction& i) {
+      return std::abs(c.first - i.start_s) < 1e-9 && std::abs(c.second - (i.start_s + i.duration_s)) < 1e-9;
+    });
+    if (!hand) r.contacts.push_back(c);
+  }
+  r.s.description = "Reference of " + p.s.name + ": the same task, its table and boxes set up again, no human.";
+  return r;
+}
+
 // ---------------------------------------------------------------------------------------------
 // The paper set.
 
@@ -819,7 +849,7 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
   for (Plan& p : tasks) {
     p.s.reference = p.s.name + "_ref";
     out.push_back(p);
-    out.push_back(referenceOf(p, mix(p.s.seed + 1)));
+    out.push_back(taskReferenceOf(p, mix(p.s.seed + 1)));
   }
 }
 
@@ -877,14 +907,28 @@ double wrapAngle(double a) {
 void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
   Rng rng(mix(seed ^ 0x5A17));
   {
+    // The task's reference (DBM, thesis §2.2): painting at the nominal 6 mm press depth, no human.
     Plan r;
-    r.s = paintingBase("painting_reference", "free_air", mix(seed + 1));
+    r.s = paintingBase("painting_reference", "task_contact", mix(seed + 1));
     PaintingPath pp = paintingPath(0.006);
     finish(r.s, pp.path);
-    r.s.table.center_m[2] = -0.08;
-    r.s.description = "The painting task in free air (table lowered): the reference of every trial.";
-    r.group = "free_air";
+    r.contacts = {pp.stroke1, pp.stroke2};
+    r.s.description = "The painting task without human interaction: the reference of every trial.";
+    r.group = "reference";
+    r.ref_of = "painting";
     out.push_back(r);
+    // The same strokes in free air (table lowered): free-air data for the threshold detector.
+    Plan f = r;
+    f.s.name = "painting_free_air";
+    f.s.kind = "free_air";
+    f.s.seed = mix(seed + 2);
+    f.s.model_seed = mix(seed + 1);  // the same session's robot model
+    f.s.table.center_m[2] = -0.08;
+    f.contacts.clear();
+    f.s.description = "The painting task in free air (table lowered).";
+    f.group = "free_air";
+    f.ref_of.clear();
+    out.push_back(f);
   }
   for (int k = 0; k < 60; ++k) {
     const int type = k / 20;  // 0 task, 1 control, 2 collision
@@ -894,6 +938,7 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
     const std::string name = prefixes[type] + std::string(trial < 9 ? "0" : "") + std::to_string(trial + 1);
     Plan p;
     p.s = paintingBase(name, kinds[type], mix(seed + 1000 + static_cast<std::uint64_t>(k)));
+    p.s.model_seed = mix(seed + 1);  // one session: the reference's robot model
     p.s.reference = "painting_reference";
     p.group = kinds[type];
     const PaintingPath pp = paintingPath(rng.uniform(0.004, 0.008));
@@ -978,6 +1023,17 @@ std::vector<Plan> plan(DatasetKind kind, const DatasetOptions& options) {
   } else {
     paintingSet(options.seed, all);
   }
+  // One robot per session: a recording and its reference share the estimator's model errors (the
+  // robot's identification), which stay those its own seed draws; a reference takes them from
+  // the first recording that names it (painting: every trial shares the reference's).
+  std::map<std::string, std::uint64_t> model_of;
+  for (Plan& p : all) {
+    if (p.s.reference.empty()) continue;
+    if (p.s.model_seed == 0) p.s.model_seed = p.s.seed;
+    model_of.emplace(p.s.reference, p.s.model_seed);
+  }
+  for (Plan& p : all)
+    if (const auto it = model_of.find(p.s.name); it != model_of.end()) p.s.model_seed = it->second;
   // Truncate (tests): shorter recordings, interactions cut to fit.
   if (options.duration_scale < 1.0) {
     for (Plan& p : all) {
@@ -1020,12 +1076,16 @@ std::vector<Plan> plan(DatasetKind kind, const DatasetOptions& options) {
 std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
   std::map<std::string, std::size_t> seen;
   std::map<std::string, std::string> split_of;
+  std::set<std::string> references;
+  for (const Plan& p : plans)
+    if (!p.s.reference.empty()) references.insert(p.s.reference);
   std::vector<DatasetRecording> out;
   for (const Plan& p : plans) {
     DatasetRecording r;
     r.scenario = p.s;
     r.group = p.group;
     r.contacts = countEpisodes(p.contacts, p.s.duration_s);
+    if (references.count(p.s.name) != 0) r.role = "reference";
     if (p.ref_of.empty()) {
       // Counting per kind (continuing across its groups, e.g. press, slide, push) with the
       // pattern TSTS STST TSTS ...: every kind is split half/half (every block of 4 is 2/2), and
@@ -1100,7 +1160,8 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
       try {
         const auto t0 = std::chrono::steady_clock::now();
         const Scenario& s = recs[i].scenario;
-        const Recording rec = runScenario(s);
+        Recording rec = runScenario(s);
+        if (!recs[i].role.empty()) rec.setMeta("role", recs[i].role);
         writeRecordingCsv(rec, out / (s.name + ".csv"));
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         recorded[i] = std::stoi(rec.meta("contacts").value_or("0"));
@@ -1142,9 +1203,10 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
   for (std::size_t i = 0; i < recs.size(); ++i) {
     const DatasetRecording& r = recs[i];
     DatasetEntry e{r.scenario.name + ".csv", r.scenario.kind, r.scenario.task, r.split,
-                   r.scenario.reference,     r.contacts,      r.scenario.seed};
+                   r.scenario.reference,     r.contacts,      r.scenario.seed, r.role};
     manifest.recordings.push_back(e);
-    nlohmann::ordered_json& c = counts[e.kind];
+    // References with task contacts are counted apart: they are not contact recordings of their own.
+    nlohmann::ordered_json& c = counts[r.role == "reference" && e.kind != "free_air" ? "task_reference" : e.kind];
     if (c.is_null()) c = {{"recordings", 0}, {"contacts", 0}, {"train", 0}, {"test", 0}};
     c["recordings"] = c["recordings"].get<std::size_t>() + 1;
     c["contacts"] = c["contacts"].get<std::size_t>() + e.contacts;
@@ -1156,6 +1218,7 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
                     {"group", r.group},
                     {"split", e.split},
                     {"reference", e.reference},
+                    {"role", e.role},
                     {"contacts", e.contacts},
                     {"recorded_events", recorded[i]},
                     {"seed", e.seed},

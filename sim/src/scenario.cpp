@@ -247,7 +247,7 @@ Scenario fromJson(const json& root, const Reader& r) {
   Scenario s;
   r.expectObject(root, "");
   r.checkKeys(root, "",
-              {"name", "robot", "task", "kind", "reference", "description", "seed", "duration_s", "robot_params",
+              {"name", "robot", "task", "kind", "reference", "description", "seed", "model_seed", "duration_s", "robot_params",
                "controller", "sensing", "trajectory", "table", "boxes", "dummy", "interactions"});
   r.read(root, "name", "", s.name);
   r.read(root, "robot", "", s.robot);
@@ -256,6 +256,7 @@ Scenario fromJson(const json& root, const Reader& r) {
   r.read(root, "reference", "", s.reference);
   r.read(root, "description", "", s.description);
   r.read(root, "seed", "", s.seed);
+  r.read(root, "model_seed", "", s.model_seed);
   r.read(root, "duration_s", "", s.duration_s);
 
   r.readObject(
@@ -704,6 +705,7 @@ std::string toJson(const Scenario& s) {
   j["reference"] = s.reference;
   j["description"] = s.description;
   j["seed"] = s.seed;
+  j["model_seed"] = s.model_seed;
   j["duration_s"] = s.duration_s;
   j["robot_params"] = ordered_json{{"link_mass_kg", s.robot_params.link_mass_kg},
                                    {"gripper_mass_kg", s.robot_params.gripper_mass_kg},

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <random>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -108,15 +109,18 @@ struct Twin::Impl {
 
     // The controller's and estimator's own model: per-seed mass errors, COM offsets, and the
     // imperfectly identified payload (gripper + tool), which the wrist sensor compensation shares.
+    // With a model_seed they come from their own generator; without, from the run's (as before).
     MjcfOptions est_options;
     est_options.with_world = false;
+    std::mt19937_64 model_rng(s.model_seed);
+    std::mt19937_64& mrng = s.model_seed != 0 ? model_rng : rng;
     for (std::size_t i = 0; i < kJointCount; ++i) {
-      est_options.errors.link_mass_scale[i] = 1.0 + randomSign(rng) * s.sensing.model_mass_error;
-      const Vec3 dir = unitRandom(rng);
+      est_options.errors.link_mass_scale[i] = 1.0 + randomSign(mrng) * s.sensing.model_mass_error;
+      const Vec3 dir = unitRandom(mrng);
       for (int k = 0; k < 3; ++k) est_options.errors.link_com_offset_m[i][k] = dir[k] * s.sensing.model_com_error_m;
     }
-    const double payload_scale = 1.0 + randomSign(rng) * s.sensing.tool_mass_error;
-    const Vec3 payload_dir = unitRandom(rng);
+    const double payload_scale = 1.0 + randomSign(mrng) * s.sensing.tool_mass_error;
+    const Vec3 payload_dir = unitRandom(mrng);
     est_options.errors.payload_mass_scale = payload_scale;
     for (int k = 0; k < 3; ++k)
       est_options.errors.payload_com_offset_m[k] = payload_dir[k] * s.sensing.tool_com_error_m;
@@ -447,6 +451,16 @@ Recording runScenario(const Scenario& scenario) {
   rec.setMeta("kind", scenario.kind);
   rec.setMeta("sample_rate_hz", toShortest(twin.sampleRateHz()));
   rec.setMeta("contacts", std::to_string(contacts));
+  // Events in which a person touches the robot (a control contact or a collision): the events a
+  // reference run with the task's own contacts does not explain (DBM labelling).
+  std::set<int> human;
+  for (std::size_t i = 0; i < rec.events.size(); ++i) {
+    if (rec.events[i] != 0 && rec.labels[i] &&
+        (*rec.labels[i] == ContactClass::kControlContact || *rec.labels[i] == ContactClass::kCollision)) {
+      human.insert(rec.events[i]);
+    }
+  }
+  rec.setMeta("interactions", std::to_string(human.size()));
   if (!scenario.reference.empty()) rec.setMeta("reference", scenario.reference);
   rec.setMeta("seed", std::to_string(scenario.seed));
   rec.setMeta("duration_s", toShortest(scenario.duration_s));

@@ -11,6 +11,7 @@
 #include "cep/core/evaluation.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/core/threshold_detector.hpp"
+#include "cep/core/training_set.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/test_model.hpp"
 
@@ -328,6 +329,63 @@ TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {
     }
   }
   EXPECT_GT(task_verdicts, 100u);
+}
+
+// HYBRID with the DBM flag on: the DBM classifier decides; where it says none and the threshold
+// detector sees contact, the verdict is task contact (thesis, future work); where the threshold
+// detector sees nothing, none stays none. Checked step by step against the same model run as DBM.
+TEST(ContactEventPipeline, HybridCallsDbmRejectedTbmContactTaskContact) {
+  // A DBM classifier that knows none (the test model's has no none windows): every window of the
+  // free-air, control and collision runs, labelled by their ground truth.
+  ModelArtifact base = test::trainedTestArtifact(DetectionMethod::kDbm);
+  {
+    TrainingSet set;
+    std::size_t group = 0;
+    for (const Recording* r : {&task().free_air, &task().control, &task().collision}) {
+      const FeatureMatrix x = extractFeatures(*r, base.features);
+      const ContactEvent all[] = {{base.features.window - 1, r->frames.size()}};
+      appendEventWindows(set, *r, x, base.features.window - 1, all, recordingClass(*r), 8, group++);
+    }
+    ASSERT_GT(set.count(ContactClass::kNone), 0u);
+    base.normalizer = Normalizer::fit(set.x);
+    FeatureMatrix scaled = set.x;
+    base.normalizer.apply(scaled);
+    SvmParams p;
+    p.c = 8.0;
+    p.gamma = 1.0 / 128.0;
+    base.svm = SvmModel::train(scaled, set.y, p).data();
+  }
+  auto run = [&base](double tbm_k) {
+    ModelArtifact a = base;
+    a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), 0.0);  // DBM always fires
+    ModelArtifact h = a;
+    h.method = DetectionMethod::kHybrid;
+    h.tbm = ThresholdDetector::fit(std::vector<Recording>{task().free_air}, tbm_k);
+    // The free-air run against the task's run as reference: a distance everywhere, and windows
+    // the DBM classifier calls none as well as control.
+    auto ref = std::make_shared<const Recording>(task().task);
+    ContactEventPipeline dbm(std::make_shared<const PipelineModel>(a), kFullRobot, {}, ref);
+    ContactEventPipeline hybrid(std::make_shared<const PipelineModel>(h), kFullRobot, {}, ref);
+    VerdictFilterConfig each_window;  // each window's own verdict
+    each_window.time_constant_s = 0.0;
+    dbm.setVerdictFilter(each_window);
+    hybrid.setVerdictFilter(each_window);
+    std::size_t none_to_task = 0, classified = 0;
+    for (const Frame& f : task().free_air.frames) {
+      const ContactClass d = dbm.process(f).verdict;
+      const PipelineStep& s = hybrid.process(f);
+      if (!s.classified) continue;
+      ++classified;
+      const bool tbm_sees_contact = tbm_k < 1.0;  // k = 1e-9: every sample; k = 1e9: none
+      const ContactClass expected = d == ContactClass::kNone && tbm_sees_contact ? ContactClass::kTaskContact : d;
+      EXPECT_EQ(s.verdict, expected) << "t = " << f.t;
+      none_to_task += expected != d ? 1 : 0;
+    }
+    EXPECT_GT(classified, 100u);
+    return none_to_task;
+  };
+  EXPECT_GT(run(1e-9), 0u);
+  EXPECT_EQ(run(1e9), 0u);
 }
 
 std::shared_ptr<const PipelineModel> tbmModelWithMergeGap(std::size_t merge_gap) {

@@ -31,7 +31,9 @@ struct KindCount {
 std::map<std::string, KindCount> countByKind(const std::vector<DatasetRecording>& plan) {
   std::map<std::string, KindCount> c;
   for (const DatasetRecording& r : plan) {
-    KindCount& k = c[r.scenario.kind];
+    // A reference with the task's contacts is the task's nominal run, not a contact recording.
+    const bool task_reference = r.role == "reference" && r.scenario.kind != "free_air";
+    KindCount& k = c[task_reference ? "task_reference" : r.scenario.kind];
     ++k.recordings;
     k.contacts += r.contacts;
     (r.split == "train" ? k.train : k.test) += 1;
@@ -106,10 +108,11 @@ TEST(DatasetPlan, PaintingHasTwentyTrialsPerContactTypeAndOneReference) {
   EXPECT_EQ(c.at("control_contact").recordings, 20U);
   EXPECT_EQ(c.at("collision").recordings, 20U);
   EXPECT_EQ(c.at("free_air").recordings, 1U);
+  EXPECT_EQ(c.at("task_reference").recordings, 1U);
   for (const DatasetRecording& r : plan) {
     EXPECT_EQ(r.scenario.task, "painting");
     EXPECT_EQ(r.scenario.robot_params.tool.kind, ToolKind::kRoller);
-    if (r.scenario.kind != "free_air") {
+    if (r.scenario.kind != "free_air" && r.role.empty()) {
       EXPECT_EQ(r.scenario.reference, "painting_reference");
       EXPECT_GE(r.contacts, 2U) << r.scenario.name;  // two strokes at least
     }
@@ -141,22 +144,53 @@ TEST(DatasetPlan, EveryScenarioValidatesAndIsShort) {
   }
 }
 
-TEST(DatasetPlan, EveryContactRecordingHasAFreeAirReferenceOfTheSameTrajectory) {
+// Control contacts and collisions are compared with a free-air run of the same trajectory; a task
+// with contacts of its own with a run of the task without human interaction (thesis §2.2), its
+// table and boxes set up again. Either is another run of the same robot: another seed, the same
+// model errors (model_seed).
+TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot) {
   for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
     const std::vector<DatasetRecording> plan = datasetPlan(kind, {});
     std::map<std::string, const DatasetRecording*> by_name;
     for (const DatasetRecording& r : plan) by_name[r.scenario.name] = &r;
+    std::size_t task_references = 0;
     for (const DatasetRecording& r : plan) {
-      if (r.scenario.kind == "free_air") {
-        EXPECT_TRUE(r.scenario.interactions.empty());
-        EXPECT_FALSE(r.scenario.dummy.enabled);
-        EXPECT_TRUE(r.scenario.boxes.empty());
+      if (r.scenario.kind == "free_air" || !r.role.empty()) {
+        EXPECT_TRUE(r.scenario.interactions.empty()) << r.scenario.name;
+        EXPECT_FALSE(r.scenario.dummy.enabled) << r.scenario.name;
+        EXPECT_TRUE(r.scenario.reference.empty()) << r.scenario.name;
+        if (r.scenario.kind == "free_air") {
+          EXPECT_TRUE(r.scenario.boxes.empty()) << r.scenario.name;
+        }
         continue;
       }
       ASSERT_TRUE(by_name.count(r.scenario.reference) != 0) << r.scenario.name << " -> " << r.scenario.reference;
-      const Scenario& ref = by_name[r.scenario.reference]->scenario;
-      EXPECT_EQ(ref.kind, "free_air");
+      const DatasetRecording& ref_rec = *by_name[r.scenario.reference];
+      const Scenario& ref = ref_rec.scenario;
+      EXPECT_EQ(ref_rec.role, "reference");
       EXPECT_NE(ref.seed, r.scenario.seed);
+      EXPECT_NE(r.scenario.model_seed, 0U) << r.scenario.name;
+      EXPECT_EQ(ref.model_seed, r.scenario.model_seed) << r.scenario.name;
+      // Every painting trial paints (its strokes are task contacts), so its reference is the task's.
+      const bool task =
+          kind == DatasetKind::kPainting || r.scenario.kind == "task_contact" || r.scenario.kind == "mixed";
+      if (!task) {
+        EXPECT_EQ(ref.kind, "free_air") << r.scenario.name;
+        EXPECT_LT(ref.table.center_m[2], -0.05) << r.scenario.name;  // lowered out of reach
+      } else {
+        ++task_references;
+        EXPECT_EQ(ref.kind, "task_contact") << r.scenario.name;
+        EXPECT_GE(ref_rec.contacts, 2U) << r.scenario.name;
+        EXPECT_NEAR(ref.table.center_m[2], r.scenario.table.center_m[2], 0.001 + 1e-12) << r.scenario.name;
+        EXPECT_NEAR(ref.table.friction, r.scenario.table.friction, 0.1 * r.scenario.table.friction + 1e-12);
+        ASSERT_EQ(ref.boxes.size(), r.scenario.boxes.size()) << r.scenario.name;
+        for (std::size_t b = 0; b < ref.boxes.size(); ++b) {
+          EXPECT_NEAR(ref.boxes[b].pos_m[0], r.scenario.boxes[b].pos_m[0], 0.003 + 1e-12);
+          EXPECT_NEAR(ref.boxes[b].pos_m[1], r.scenario.boxes[b].pos_m[1], 0.003 + 1e-12);
+          EXPECT_EQ(ref.boxes[b].pos_m[2], r.scenario.boxes[b].pos_m[2]);
+          EXPECT_EQ(ref.boxes[b].mass_kg, r.scenario.boxes[b].mass_kg);
+        }
+      }
       if (kind == DatasetKind::kPaper) {
         EXPECT_EQ(ref.trajectory, r.scenario.trajectory) << r.scenario.name;
       } else {
@@ -169,6 +203,7 @@ TEST(DatasetPlan, EveryContactRecordingHasAFreeAirReferenceOfTheSameTrajectory) 
         }
       }
     }
+    EXPECT_GE(task_references, kind == DatasetKind::kPaper ? 10U : 20U);
   }
 }
 
@@ -192,7 +227,7 @@ TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   // Painting: every control variant (trial % 4) and both collision places (trial % 2) on both sides.
   std::map<std::string, std::set<std::string>> variant;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPainting, {})) {
-    if (r.scenario.kind == "free_air") continue;
+    if (r.scenario.kind == "free_air" || !r.role.empty()) continue;
     const int trial = std::stoi(r.scenario.name.substr(r.scenario.name.size() - 2)) - 1;
     const int v = r.scenario.kind == "control_contact" ? trial % 4 : trial % 2;
     variant[r.scenario.kind + std::to_string(v)].insert(r.split);
@@ -270,6 +305,18 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
     EXPECT_EQ(rec.meta("task").value_or(""), e.task);
     EXPECT_EQ(rec.meta("reference").value_or(""), e.reference);
     EXPECT_EQ(rec.meta("seed").value_or(""), std::to_string(e.seed));
+    EXPECT_EQ(rec.meta("role").value_or(""), e.role);
+    // Human interactions: every event of a control or collision recording, none of a task's own.
+    const std::string interactions = rec.meta("interactions").value_or("?");
+    if (e.kind == "control_contact" || e.kind == "collision") {
+      EXPECT_EQ(interactions, std::to_string(events)) << e.file;
+    }
+    if (e.kind == "task_contact" || e.kind == "free_air") {
+      EXPECT_EQ(interactions, "0") << e.file;
+    }
+    if (e.kind == "mixed") {
+      EXPECT_EQ(interactions, "2") << e.file;  // a hand during a task contact, a push in free air
+    }
     if (e.kind == "free_air") {
       EXPECT_EQ(events, 0);
     }

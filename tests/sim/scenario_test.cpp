@@ -130,7 +130,7 @@ TEST(ScenarioJson, ToJsonIsDeterministicAndCanonical) {
   EXPECT_EQ(toJson(parseScenario(a)), a);  // canonical: a fixed point
   // Every field is written, in declaration order.
   const json j = json::parse(a);
-  EXPECT_EQ(j.size(), 16u);
+  EXPECT_EQ(j.size(), 17u);
   EXPECT_EQ(j["sensing"].size(), 16u);
   EXPECT_EQ(j["dummy"].size(), 8u);
   EXPECT_EQ(j["interactions"][0].size(), 9u);
@@ -337,6 +337,7 @@ TEST(ScenarioParse, NeverCrashesOnTruncatedText) {
   // Every prefix of a valid file is either valid or rejected with InvalidArgument.
   const std::string text = toJson(richScenario());
   for (std::size_t n = 0; n < text.size(); n += 7) {
+    if (text.find_first_not_of(" \n", n) == std::string::npos) continue;  // the whole text but its last newline
     const std::string msg = invalidArgumentMessage([&] { parseScenario(text.substr(0, n), "cut"); });
     EXPECT_EQ(msg.rfind("cep: cut: ", 0), 0u) << n << ": " << msg;
   }

@@ -376,6 +376,42 @@ TEST(TwinGroundTruth, ControlContactDuringTaskContactIsLabelledControlInTheSameE
   EXPECT_GT(task, 0);
   EXPECT_GT(control, 0);
   EXPECT_EQ(r.meta("contacts"), "1");
+  EXPECT_EQ(r.meta("interactions"), "1");  // the event has a human in it
+  s.interactions.clear();
+  EXPECT_EQ(runScenario(s).meta("interactions"), "0");  // the press alone: the task's own contact
+}
+
+// model_seed fixes the estimator's model errors apart from the run: two runs of one robot (same
+// model_seed, other seeds) differ in tau_ext by noise only, two robots by their model errors too.
+TEST(TwinDeterminism, ModelSeedSharesTheModelErrorsAcrossRuns) {
+  Scenario a = freeAir(1.0);
+  a.seed = 1;
+  a.model_seed = 77;
+  Scenario b = a;
+  b.seed = 2;
+  Scenario c = b;
+  c.model_seed = 78;
+  const Recording ra = runScenario(a), rb = runScenario(b), rc = runScenario(c);
+  // Largest mean tau_ext difference of a joint over the second half: the noise averages out, a
+  // model error does not.
+  auto meanDiff = [](const Recording& x, const Recording& y) {
+    double worst = 0.0;
+    for (std::size_t j = 0; j < kJointCount; ++j) {
+      double sum = 0.0;
+      for (std::size_t k = x.frames.size() / 2; k < x.frames.size(); ++k) sum += x.frames[k].tau_ext[j] - y.frames[k].tau_ext[j];
+      worst = std::max(worst, std::abs(sum) / static_cast<double>(x.frames.size() - x.frames.size() / 2));
+    }
+    return worst;
+  };
+  const double same_robot = meanDiff(ra, rb), other_robot = meanDiff(rb, rc);
+  EXPECT_GT(same_robot, 0.0);  // other noise
+  EXPECT_LT(4.0 * same_robot, other_robot) << same_robot << " vs " << other_robot;
+  // Without a model_seed the errors are the first draws of the run's seed, as before: a run of
+  // seed 77 has the robot of model_seed 77.
+  Scenario d = a;
+  d.model_seed = 0;
+  d.seed = 77;
+  EXPECT_LT(4.0 * meanDiff(runScenario(d), ra), other_robot);
 }
 
 TEST(Twin, RejectsScenariosItCannotRun) {

@@ -170,6 +170,86 @@ TEST(Labelling, DbmEventsBracketTheContactsAndSkipTaskRecordings) {
   for (int y : l.set.y) EXPECT_NE(y, toId(ContactClass::kTaskContact));
 }
 
+// A task whose reference run contains its own contacts (thesis §2.2): DBM finds the human
+// interactions only, trains the task's contacts as none, and leaves the reference out.
+TEST(Labelling, DbmAgainstATaskReferenceFindsTheInteractionsAndTrainsTaskContactAsNone) {
+  Fixture f(DetectionMethod::kDbm);
+  auto task = test::periodicContacts(ContactClass::kTaskContact, 8.0, 0.3, 1.2, 6.0, 2.5);  // 1.0, 3.5, 6.0 s
+  Recording ref = test::syntheticRecording(8.0, 250.0, 99, task);
+  ref.setMeta("task", "press");
+  ref.setMeta("kind", "task_contact");
+  ref.setMeta("role", "reference");
+  ref.setMeta("contacts", std::to_string(task.size()));
+  auto with_hand = task;
+  with_hand.push_back({2.4, 0.7, 12.0, 0.15, ContactClass::kControlContact});
+  Recording mixed = test::syntheticRecording(8.0, 250.0, 98, with_hand);
+  mixed.setMeta("task", "press");
+  mixed.setMeta("kind", "mixed");
+  mixed.setMeta("contacts", std::to_string(with_hand.size()));
+  mixed.setMeta("interactions", "1");
+  mixed.setMeta("reference", "press_ref");
+  Recording pure = test::syntheticRecording(8.0, 250.0, 97, task);  // no `interactions`: none
+  pure.setMeta("task", "press");
+  pure.setMeta("kind", "task_contact");
+  pure.setMeta("contacts", std::to_string(task.size()));
+  pure.setMeta("reference", "press_ref");
+  f.recs.push_back({"press_ref", ref});
+  f.recs.push_back({"press_mixed", mixed});
+  f.recs.push_back({"press_pure", pure});
+  f.inputs = test::labellingInputs(f.recs);
+  const Labelling l = labelRecordings(f.inputs, f.config);
+
+  const auto& lr_ref = l.recordings[f.indexOf("press_ref")];
+  EXPECT_FALSE(lr_ref.used);
+  EXPECT_NE(lr_ref.note.find("reference run"), std::string::npos) << lr_ref.note;
+  // The mixed run: its DBM events cover the hand contact; none of them is a task contact alone.
+  const std::size_t im = f.indexOf("press_mixed");
+  const Recording& rm = f.byName("press_mixed");
+  const auto& lr_mixed = l.recordings[im];
+  ASSERT_FALSE(lr_mixed.events.empty());
+  const auto hand_begin = static_cast<std::size_t>(2.4 * 250.0), hand_end = static_cast<std::size_t>(3.1 * 250.0);
+  EXPECT_TRUE(std::any_of(lr_mixed.events.begin(), lr_mixed.events.end(), [&](const ContactEvent& e) {
+    return e.begin < hand_end && hand_begin < e.end;
+  }));
+  std::size_t control_rows = 0;
+  for (std::size_t row = 0; row < l.set.size(); ++row) {
+    EXPECT_NE(l.set.y[row], toId(ContactClass::kTaskContact)) << "row " << row;
+    if (l.set.group[row] != im) continue;
+    const std::size_t s = l.set.sample[row];
+    const auto truth = rm.labels[s];
+    // Windows in the task's own contact are none for DBM; in the hand's, control.
+    if (truth == ContactClass::kTaskContact) {
+      EXPECT_EQ(l.set.y[row], toId(ContactClass::kNone)) << s;
+    }
+    if (truth == ContactClass::kControlContact) {
+      EXPECT_EQ(l.set.y[row], toId(ContactClass::kControlContact)) << s;
+      ++control_rows;
+    }
+  }
+  EXPECT_GT(control_rows, 0U);
+  // The pure task run against the same reference: no interaction, so no changepoint event; any
+  // window it gives is none.
+  const std::size_t ip = f.indexOf("press_pure");
+  for (std::size_t row = 0; row < l.set.size(); ++row) {
+    if (l.set.group[row] == ip) {
+      EXPECT_EQ(l.set.y[row], toId(ContactClass::kNone));
+    }
+  }
+  EXPECT_EQ(l.recordings[ip].note.find("skipped"), std::string::npos) << l.recordings[ip].note;
+
+  // A mixed run against a task reference must say how many interactions it had.
+  for (auto& r : f.recs) {
+    if (r.name == "press_mixed") r.recording.metadata.erase(std::remove_if(r.recording.metadata.begin(), r.recording.metadata.end(), [](const auto& kv) { return kv.first == "interactions"; }), r.recording.metadata.end());
+  }
+  try {
+    labelRecordings(f.inputs, f.config);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("press_mixed"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("interactions"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
   {
     Fixture f(DetectionMethod::kTbm);

@@ -332,6 +332,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
   std::vector<LabellingInput> inputs;
   for (const auto& name : names) {
     const Recording& r = pool.at(name);
+    if (isTaskReference(r)) continue;  // the task's nominal run: a reference, not an example
     // Free-air runs without ground truth are skipped by the replay; with it they count false stops.
     LabellingInput in{name, &r, nullptr};
     if (const auto ref = r.meta("reference"); ref && pool.count(*ref) != 0) in.reference = &pool.at(*ref);

@@ -27,15 +27,32 @@ std::vector<ContactEvent> outside(const std::vector<ContactEvent>& extra, const 
   return out;
 }
 
-std::size_t contactsOf(const LabellingInput& in) {
-  const auto v = in.recording->meta("contacts");
+std::size_t countOf(const LabellingInput& in, const std::string& key) {
+  const auto v = in.recording->meta(key);
   std::size_t n = 0;
-  if (!v) throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no metadata 'contacts'");
+  if (!v) throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no metadata '" + key + "'");
   const auto [p, ec] = std::from_chars(v->data(), v->data() + v->size(), n);
   if (ec != std::errc() || p != v->data() + v->size()) {
-    throw InvalidArgument("labelling: recording '" + in.name + "' has a malformed 'contacts' value '" + *v + "'");
+    throw InvalidArgument("labelling: recording '" + in.name + "' has a malformed '" + key + "' value '" + *v + "'");
   }
   return n;
+}
+
+/// The reference of `in` contains the task's own contacts (DBM does not see them).
+bool taskAwareReference(const LabellingInput& in) {
+  return in.reference != nullptr && referenceHasTaskContacts(*in.reference);
+}
+
+/// Number of events DBM must find in a contact recording: against a reference with the task's
+/// contacts, the human interactions (metadata `interactions`; a task-contact recording without it
+/// has none); otherwise every contact event (`contacts`).
+std::size_t dbmEventsOf(const LabellingInput& in) {
+  if (!taskAwareReference(in)) return countOf(in, "contacts");
+  if (in.recording->meta("interactions")) return countOf(in, "interactions");
+  if (recordingClass(*in.recording) == ContactClass::kTaskContact) return 0;
+  throw InvalidArgument("labelling: DBM recording '" + in.name +
+                        "' has a reference with task contacts but no metadata 'interactions' (the number of human "
+                        "contact events the reference does not explain)");
 }
 
 /// Rows of `part` appended to `set`, dropping rows of class `drop` if given.
@@ -108,12 +125,12 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       LabelledRecording& lr = out.recordings[i];
       lr.name = in.name;
       lr.recording_class = recordingClass(*in.recording);
-      if (isFreeAir(*in.recording)) return;
-      if (lr.recording_class == ContactClass::kTaskContact) return;
+      if (isFreeAir(*in.recording) || isTaskReference(*in.recording)) return;
+      if (lr.recording_class == ContactClass::kTaskContact && !taskAwareReference(in)) return;
       if (in.reference == nullptr) {
         throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no reference run (metadata 'reference')");
       }
-      const std::size_t contacts = contactsOf(in);
+      const std::size_t contacts = dbmEventsOf(in);
       distances[i] = unthresholded.distances(*in.recording, *in.reference);
       if (contacts == 0) return;
       try {
@@ -160,6 +177,14 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       }
       reviewed.push_back(&seg);
     }
+    if (isTaskReference(r)) {
+      lr.note = "skipped: the reference run of its task (not a labelled example)";
+      if (progress) {
+        std::lock_guard lock(progress_mutex);
+        progress(++done, inputs.size());
+      }
+      return;
+    }
     // The contact horizon in samples at this recording's rate (at least 1 when set).
     const std::size_t horizon =
         config.contact_horizon_s > 0.0
@@ -181,7 +206,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       lr.note = "labelled from " + std::to_string(reviewed.size()) + " reviewed segments";
     } else if (!dbm) {
       events = out.tbm->detect(r, config.merge_gap);
-    } else if (lr.recording_class == ContactClass::kTaskContact) {
+    } else if (lr.recording_class == ContactClass::kTaskContact && !taskAwareReference(in)) {
       lr.note = "skipped: task-contact recordings are not DBM classes (their reference has no task contact)";
     } else if (free) {
       // Free-air runs are references; their own DBM detections (against themselves) are empty.
@@ -200,6 +225,12 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
                          !config.train_unlabelled_contact, horizon);
       appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
+      if (dbm && taskAwareReference(in)) {
+        // Against a reference with the task's contacts those contacts are normal execution:
+        // for the DBM classifier they are `none` (HYBRID then calls them task contact).
+        for (int& y : part.y)
+          if (y == toId(ContactClass::kTaskContact)) y = toId(ContactClass::kNone);
+      }
     }
     lr.events.insert(lr.events.end(), events.begin(), events.end());
     lr.events.insert(lr.events.end(), false_detections.begin(), false_detections.end());

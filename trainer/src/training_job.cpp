@@ -749,8 +749,10 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
       "optimistic (as the thesis' figures); the grouped CV holds out whole recordings and is the honest estimate.");
   ri.notes.push_back("Windows are normalised with the min-max map of the whole training set before cross-validation.");
   if (spec.method != DetectionMethod::kTbm) {
-    ri.notes.push_back("DBM/HYBRID: task-contact recordings are not used (their reference runs have no task contact); events "
-                       "come from changepoints of the distance with K = 2 x contacts.");
+    ri.notes.push_back(
+        "DBM/HYBRID: events come from changepoints of the distance with K = 2 x contacts. Against a reference run that "
+        "contains the task's own contacts (thesis §2.2) K = 2 x interactions (the human contact events) and task-contact "
+        "windows are trained as none; task-contact recordings whose reference is a free-air run are not used.");
   }
   out.report_html = renderReportHtml(ri);
   phases.report("report", 1.0, "done");

@@ -31,6 +31,16 @@ struct TrainingSet {
 /// (free_air -> none, task_contact, control_contact, collision); nullopt for `mixed` or none.
 std::optional<ContactClass> recordingClass(const Recording& r);
 
+/// True for the reference run of a task that has contacts of its own (metadata `role:
+/// reference` and a `kind` other than free_air): the task's nominal execution, run once without
+/// human interaction (thesis §2.2). It serves as the DBM reference of the task's executions and
+/// is not itself a labelled example: training and evaluation leave it out.
+bool isTaskReference(const Recording& r);
+
+/// True when `reference` contains the task's own contacts (its `kind` is not free_air): a DBM
+/// distance to it does not see those contacts, only what deviates from the task.
+bool referenceHasTaskContacts(const Recording& reference);
+
 /// Appends the windows of `features` (rows from extractFeatures(): row i is the window
 /// ending at sample first_sample + i) that end inside one of `events`, every `stride`-th
 /// sample of each event. The label of a window ending at sample s:

@@ -35,9 +35,10 @@ struct DatasetEntry {
   std::string kind;       ///< free_air | task_contact | control_contact | collision | mixed
   std::string task;       ///< the task (motion) the recording performs
   std::string split;      ///< train | test
-  std::string reference;  ///< name of its free-air reference recording ("" for free-air runs)
+  std::string reference;  ///< name of its reference recording ("" for free-air runs and references)
   std::size_t contacts;   ///< intended number of contact events
   std::uint64_t seed;     ///< the scenario's seed
+  std::string role;       ///< "reference" for a run other recordings name as their reference, else ""
 };
 
 /// What buildDataset wrote.
@@ -52,6 +53,7 @@ struct DatasetRecording {
   std::string group;     ///< motion type used for the split, e.g. "collision", "task_contact/press"
   std::string split;     ///< train | test (half/half within every group)
   std::size_t contacts;  ///< intended contact events (planned contact episodes, merged when they overlap)
+  std::string role;      ///< "reference" if another recording names this one as its reference, else ""
 };
 
 /// Name of a dataset kind: "paper" or "painting".

@@ -167,6 +167,10 @@ struct Scenario {
   std::string reference;            ///< free-air reference run of the task (metadata), may be empty
   std::string description;          ///< free text for the reader of the file, may be empty
   std::uint64_t seed = 1;           ///< seeds every random draw of the run (noise, drift)
+  /// Seeds the estimator's model errors (the robot's identification: link masses and COMs, the
+  /// identified tool) apart from the run, so that runs of one robot in one session (a task's
+  /// executions and its reference) share them; 0: drawn from `seed` like the rest.
+  std::uint64_t model_seed = 0;
   double duration_s = 10.0;         ///< recorded time [s], (0, 600]
   RobotParams robot_params;         ///< true robot and tool parameters
   ControllerParams controller;      ///< joint impedance gains and physics rate
