@@ -198,16 +198,16 @@ Plan referenceOf(const Plan& p, std::uint64_t seed) {
 
 // The reference of a task-contact scenario (thesis §2.2: "task-contacts are part of the reference
 // sample ... once run without human interaction"): the same trajectory in the same world, the
-// table and boxes kept, no dummy and no hand forces; another seed, and the workpieces as a person
-// sets them up again for another run: the table top within ±1 mm of its height, each box within
-// ±3 mm and its friction, and the table's, within ±10 %.
+// table and boxes kept, no dummy and no hand forces; another seed, and the world as it is on
+// another run: the bolted table where it was (its top within ±0.2 mm, its surface friction within
+// ±5 %), the boxes as a person sets them up again (within ±3 mm, friction within ±10 %).
 Plan taskReferenceOf(const Plan& p, std::uint64_t seed) {
   Plan r = referenceOf(p, seed);
   Rng rng(mix(seed ^ 0x7A5C'0F0EULL));
   r.s.kind = "task_contact";
   r.s.table = p.s.table;
-  r.s.table.center_m[2] += rng.uniform(-0.001, 0.001);
-  r.s.table.friction *= rng.uniform(0.9, 1.1);
+  r.s.table.center_m[2] += rng.uniform(-0.0002, 0.0002);
+  r.s.table.friction *= rng.uniform(0.95, 1.05);
   r.s.boxes = p.s.boxes;
   for (BoxSpec& b : r.s.boxes) {
     b.pos_m[0] += rng.uniform(-0.003, 0.003);

@@ -181,8 +181,8 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
         ++task_references;
         EXPECT_EQ(ref.kind, "task_contact") << r.scenario.name;
         EXPECT_GE(ref_rec.contacts, 2U) << r.scenario.name;
-        EXPECT_NEAR(ref.table.center_m[2], r.scenario.table.center_m[2], 0.001 + 1e-12) << r.scenario.name;
-        EXPECT_NEAR(ref.table.friction, r.scenario.table.friction, 0.1 * r.scenario.table.friction + 1e-12);
+        EXPECT_NEAR(ref.table.center_m[2], r.scenario.table.center_m[2], 0.0002 + 1e-12) << r.scenario.name;
+        EXPECT_NEAR(ref.table.friction, r.scenario.table.friction, 0.05 * r.scenario.table.friction + 1e-12);
         ASSERT_EQ(ref.boxes.size(), r.scenario.boxes.size()) << r.scenario.name;
         for (std::size_t b = 0; b < ref.boxes.size(); ++b) {
           EXPECT_NEAR(ref.boxes[b].pos_m[0], r.scenario.boxes[b].pos_m[0], 0.003 + 1e-12);

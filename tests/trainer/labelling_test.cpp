@@ -250,6 +250,20 @@ TEST(Labelling, DbmAgainstATaskReferenceFindsTheInteractionsAndTrainsTaskContact
   }
 }
 
+TEST(Labelling, DbmThresholdFactorScalesTheOnlineThreshold) {
+  Fixture f(DetectionMethod::kDbm);
+  const Labelling full = labelRecordings(f.inputs, f.config);
+  f.config.dbm_threshold_factor = 0.5;
+  const Labelling half = labelRecordings(f.inputs, f.config);
+  ASSERT_TRUE(full.dbm && half.dbm);
+  EXPECT_DOUBLE_EQ(half.dbm->threshold(), 0.5 * full.dbm->threshold());
+  EXPECT_EQ(half.dbm->scales(), full.dbm->scales());
+  for (double bad : {0.0, -1.0, 11.0}) {
+    f.config.dbm_threshold_factor = bad;
+    EXPECT_THROW(labelRecordings(f.inputs, f.config), InvalidArgument) << bad;
+  }
+}
+
 TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
   {
     Fixture f(DetectionMethod::kTbm);

@@ -424,6 +424,17 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
     decided += e["decision_verdict_correct"].get<std::size_t>();
   }
   EXPECT_GT(decided, 0u) << fj.dump();
+  // Task vs human contact counts a control event called collision as right too: never below the
+  // four-class reading of the same verdicts, and equal to it when no control event was called
+  // collision.
+  if (fj.contains("decision_verdict_correct_task_control_balanced")) {
+    ASSERT_TRUE(fj.contains("decision_task_vs_human_balanced")) << fj.dump();
+    const double four = fj["decision_verdict_correct_task_control_balanced"].get<double>();
+    const double two = fj["decision_task_vs_human_balanced"].get<double>();
+    EXPECT_GE(two, four - 1e-12);
+    EXPECT_LE(two, 1.0);
+    EXPECT_NE(b.out.find("task vs human contact at onset + 300 ms:"), std::string::npos) << b.out;
+  }
   // The vote mode of the event filter runs; an unknown mode is refused by the parser.
   const CliRun vote = reg("evaluate 1 --split all --filter-mode vote");
   ASSERT_EQ(vote.exit_code, 0) << where(vote);

@@ -37,9 +37,11 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(d.log2_gamma.size(), 6u);
   EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
+  EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
   s.train_unlabelled_contact = false;
   s.contact_horizon_s = 0.5;
+  s.dbm_threshold_factor = 0.5;
   s.auto_activate_margin = 0.01;
   s.select_by = CvKind::kRandomWindows;
   s.recording_ids = {3, 4};
@@ -49,6 +51,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(back.auto_activate_margin, 0.01);
   EXPECT_FALSE(back.train_unlabelled_contact);
   EXPECT_EQ(back.contact_horizon_s, 0.5);
+  EXPECT_EQ(back.dbm_threshold_factor, 0.5);
   auto message = [](const std::string& text) {
     try {
       parseTrainingSpec(text);
@@ -67,6 +70,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_NE(message(R"({"train_unlabelled_contact": 1})").find("$.train_unlabelled_contact: expected true or false"),
             std::string::npos);
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
+  EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
   EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
   EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }

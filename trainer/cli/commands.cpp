@@ -421,6 +421,30 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
   verdictLine("first verdict right", "first_verdict_correct", [](const EventOutcome& e) { return e.first_verdict; });
   verdictLine("verdict at onset + 300 ms right", "decision_verdict_correct",
               [](const EventOutcome& e) { return e.decision_verdict; });
+  // The same decision as the rules' question, task contact or a person's: a task event is right
+  // if called task, a control event if called control or collision (a human contact either way;
+  // a collision verdict stops the robot where compliance was asked, which the line above counts).
+  {
+    std::size_t task_ok = 0, task_n = 0, human_ok = 0, human_n = 0;
+    for (const auto& e : all.events) {
+      if (e.truth == ContactClass::kTaskContact) {
+        ++task_n;
+        task_ok += e.decision_verdict == ContactClass::kTaskContact ? 1 : 0;
+      } else if (e.truth == ContactClass::kControlContact) {
+        ++human_n;
+        human_ok += e.decision_verdict == ContactClass::kControlContact || e.decision_verdict == ContactClass::kCollision;
+      }
+    }
+    if (task_n > 0 && human_n > 0) {
+      const double balanced = (static_cast<double>(task_ok) / static_cast<double>(task_n) +
+                               static_cast<double>(human_ok) / static_cast<double>(human_n)) /
+                              2.0;
+      out << "  task vs human contact at onset + 300 ms: task_contact " << task_ok << '/' << task_n
+          << " control_contact (control or collision) " << human_ok << '/' << human_n << "; balanced "
+          << percent(balanced) << '\n';
+      j["decision_task_vs_human_balanced"] = balanced;
+    }
+  }
   out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
   out << "  median latency (onset > 1 N to first correct verdict / stop):";
   for (const auto& [name, e] : j["events"].items()) {

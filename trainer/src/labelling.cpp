@@ -81,6 +81,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
   }
+  if (!(config.dbm_threshold_factor > 0.0 && config.dbm_threshold_factor <= 10.0)) {
+    throw InvalidArgument("labelling: dbm_threshold_factor must be in (0, 10]");
+  }
   std::vector<Recording> free_air;
   for (const auto& in : inputs) {
     if (in.recording == nullptr) throw InvalidArgument("labelling: input '" + in.name + "' has no recording");
@@ -151,7 +154,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     if (cp_used.empty()) {
       throw InvalidArgument("labelling: DBM needs at least one control-contact or collision recording with contacts");
     }
-    out.dbm = DistanceDetector(config.channels, scales, DistanceDetector::thresholdFromChangepoints(d_used, cp_used));
+    out.dbm = DistanceDetector(config.channels, scales,
+                               config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used));
   }
 
   // Windows, recording by recording (in parallel), merged in input order.

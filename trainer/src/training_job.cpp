@@ -255,6 +255,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.stride = spec.stride;
   lc.min_segment = spec.min_segment;
   lc.dbm_none_factor = spec.dbm_none_factor;
+  lc.dbm_threshold_factor = spec.dbm_threshold_factor;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
   lc.threads = spec.threads;
@@ -291,6 +292,9 @@ void TrainingSpec::validate() const {
   if (min_segment == 0) throw InvalidArgument("training spec: min_segment must be at least 1 sample");
   if (!(dbm_none_factor > 0.0 && dbm_none_factor <= 1.0)) {
     throw InvalidArgument("training spec: dbm_none_factor must be in (0, 1]");
+  }
+  if (!(dbm_threshold_factor > 0.0 && dbm_threshold_factor <= 10.0)) {
+    throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
   }
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
     throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");
@@ -343,6 +347,8 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.min_segment = getCount(v, path);
     } else if (key == "dbm_none_factor") {
       s.dbm_none_factor = getNumber(v, path);
+    } else if (key == "dbm_threshold_factor") {
+      s.dbm_threshold_factor = getNumber(v, path);
     } else if (key == "train_unlabelled_contact") {
       if (!v.is_boolean()) specError(path, "expected true or false");
       s.train_unlabelled_contact = v.get<bool>();
@@ -406,6 +412,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"merge_gap", s.merge_gap},
             {"min_segment", s.min_segment},
             {"dbm_none_factor", s.dbm_none_factor},
+            {"dbm_threshold_factor", s.dbm_threshold_factor},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
             {"stride", s.stride},

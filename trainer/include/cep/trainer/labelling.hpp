@@ -55,6 +55,10 @@ struct LabellingConfig {
   /// changepoint events (the near-threshold noise the classifier must learn to reject; at the
   /// full threshold a well-matched reference gives almost none). 1 = only real false detections.
   double dbm_none_factor = 0.5;
+  /// The online DBM threshold is this times the mean distance at the training changepoints
+  /// (1: SPEC §5). Below 1 the detector also flags softer deviations (light touches, slow
+  /// ramps), which the classifier then has to sort out; docs/training.md has the measured effect.
+  double dbm_threshold_factor = 1.0;
   /// Train on windows in true contact whose ground-truth label is empty (the rest of a
   /// collision after its first 200 ms, SPEC §7) with the recording's class (SPEC §6), or skip
   /// them. Open-loop recordings keep pressing after a collision; a robot running CEP stops.
