@@ -171,6 +171,25 @@ TEST_F(CliTest, SeparabilityReportsTheBestRuleAndTheHeldOutFigure) {
   EXPECT_NE(bad.err.find("not a directory"), std::string::npos) << bad.err;
 }
 
+// A reference run with the task's own contacts (role: reference) is not an example of its kind.
+TEST_F(CliTest, AnalysesLeaveTaskReferencesOut) {
+  const fs::path data = dir_ / "with_reference";
+  fs::create_directories(data);
+  for (const auto& f : fs::directory_iterator(kSamples)) {
+    if (f.path().extension() == ".csv") fs::copy_file(f.path(), data / f.path().filename());
+  }
+  std::string text = slurp(kSamples / "task_contact.csv");
+  text.insert(text.find("# seed:"), "# role: reference\n");
+  std::ofstream(data / "task_contact_ref.csv") << text;
+  for (const char* command : {"stats", "separability"}) {
+    const CliRun r = cep(std::string(command) + " --recordings " + data.string());
+    ASSERT_EQ(r.exit_code, 0) << command << ": " << r.err;
+    const std::string all = r.out + r.err;
+    EXPECT_NE(all.find("task_contact_ref.csv: skipped (the reference run of its task)"), std::string::npos) << command << ": " << all;
+    EXPECT_EQ(all.find("task_contact_ref.csv (task_contact)"), std::string::npos) << command;
+  }
+}
+
 TEST_F(CliTest, StatsListsResidualsPerRecording) {
   const CliRun r = cep("stats --recordings " + kSamples.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;

@@ -33,6 +33,19 @@ TEST(TrainingSet, RecordingClassFromKind) {
   EXPECT_FALSE(recordingClass(Recording{}).has_value());
 }
 
+TEST(TrainingSet, TaskReferenceIsAReferenceRunWithContactsOfItsOwn) {
+  Recording r = recordingOf(1, "task_contact");
+  EXPECT_FALSE(isTaskReference(r));  // an execution of the task
+  EXPECT_TRUE(referenceHasTaskContacts(r));
+  r.setMeta("role", "reference");
+  EXPECT_TRUE(isTaskReference(r));
+  Recording free = recordingOf(1, "free_air");
+  free.setMeta("role", "reference");
+  EXPECT_FALSE(isTaskReference(free));  // a free-air reference is free-air data as well
+  EXPECT_FALSE(referenceHasTaskContacts(free));
+  EXPECT_FALSE(referenceHasTaskContacts(Recording{}));  // no kind: read as free air
+}
+
 TEST(TrainingSet, WithoutGroundTruthEventWindowsTakeTheRecordingClass) {
   const Recording r = recordingOf(100, "control_contact");
   const FeatureMatrix x = rowsNumbered(91, 9);  // window N = 10: first row is sample 9
