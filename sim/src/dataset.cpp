@@ -100,17 +100,26 @@ ArmPoints forward(const Joints& q, double tool_len) {
   return a;
 }
 
-/// Tool pointing straight down with its tip at (x, y, z); q7 = yaw. Elbow up.
-Joints toolDown(double x, double y, double z, double yaw = 0.0, double tool_len = kStylusLen) {
-  const double r = std::hypot(x, y);
-  const double zw = z + kFlange + tool_len;
+/// Tool pointing down with its tip at (x, y, z), tilted by `tilt` [rad] from the vertical in
+/// the arm's plane (positive: the tool leans back towards the base); q7 = yaw. Elbow up.
+Joints toolDown(double x, double y, double z, double yaw = 0.0, double tool_len = kStylusLen, double tilt = 0.0) {
+  const double r = std::hypot(x, y) + (kFlange + tool_len) * std::sin(tilt);
+  const double zw = z + (kFlange + tool_len) * std::cos(tilt);
   const double h = zw - 0.31;
   constexpr double a = 0.4, b = 0.39;
   const double c4 = (r * r + h * h - a * a - b * b) / (2 * a * b);
   if (c4 > 1.0 || c4 < -1.0) throw InvalidArgument("dataset: tool point out of reach");
   const double q4 = std::acos(c4);
   const double q2 = std::atan2(r, h) - std::atan2(b * std::sin(q4), a + b * std::cos(q4));
-  return {std::atan2(y, x), q2, 0.0, q4, 0.0, kPi - q2 - q4, yaw};
+  return {std::atan2(y, x), q2, 0.0, q4, 0.0, kPi - q2 - q4 + tilt, yaw};
+}
+
+/// A tool tilt for a task contact around (x, y): up to ±0.25 rad (14°), leaning back towards
+/// the base close in, where leaning forward would bend the elbow past 2.0 rad.
+/// `closest`: the smallest distance from the base axis the tool tip takes in that contact [m].
+double taskTilt(Rng& rng, double closest) {
+  const double t = rng.uniform(-0.25, 0.25);
+  return closest < 0.5 ? std::abs(t) : t;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -544,6 +553,8 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   p.s = base(name, name, "task_contact", seed);
   p.group = "task_contact/press";
   Path path(kHomeQ);
+  // Tool tilts from their own generator: the other draws stay as they were.
+  Rng tilts(mix(seed ^ 0x7117'0001ULL));
   for (int k = 0; k < n; ++k) {
     const double x = rng.uniform(0.40, 0.65), y = rng.uniform(-0.3, 0.3);
     // 1.5-12 mm below the top: steady press forces from a light touch (~5 N) to ~40 N.
@@ -559,26 +570,28 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
         ax = x - off * std::cos(a);
         ay = y - off * std::sin(a);
       } while (std::hypot(ax, ay) < 0.44 || std::hypot(ax, ay) > 0.68);
-      path.to(toolDown(ax, ay, 0.03, yaw), k == 0 ? 1.5 : 0.8);
+      const double tilt = taskTilt(tilts, std::min(std::hypot(x, y), std::hypot(ax, ay)));
+      path.to(toolDown(ax, ay, 0.03, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.3, 0.45));
+      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.3, 0.45));
       path.hold(rng.uniform(0.1, 0.5));
-      path.to(toolDown(x, y, 0.04, yaw), 0.4);
+      path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), 0.4);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
-    path.to(toolDown(x, y, 0.04, yaw), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005, yaw), 0.6);
+    const double tilt = varied ? taskTilt(tilts, std::hypot(x, y)) : 0.0;
+    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005, yaw, kStylusLen, tilt), 0.6);
     const double t0 = path.now();
     if (varied) {
       // A force-ramped press: down to the touch, then the force is built up over 0.3-1.5 s.
-      path.to(toolDown(x, y, 0.0, yaw), 0.3);
-      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.3, 1.5));
+      path.to(toolDown(x, y, 0.0, yaw, kStylusLen, tilt), 0.3);
+      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.3, 1.5));
     } else {
-      path.to(toolDown(x, y, -depth, yaw), 1.0);
+      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), 1.0);
     }
     path.hold(varied ? rng.uniform(0.1, 2.2) : rng.uniform(0.6, 1.4));
-    path.to(toolDown(x, y, 0.04, yaw), 0.6);
+    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -595,6 +608,7 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   p.s = base(name, name, "task_contact", seed);
   p.group = "task_contact/slide";
   Path path(kHomeQ);
+  Rng tilts(mix(seed ^ 0x7117'0002ULL));  // tool tilts from their own generator
   for (int k = 0; k < n; ++k) {
     // A stroke that starts and ends well within reach (0.44 to 0.68 m from the base).
     double x = 0.0, y = 0.0, dx = 0.0, dy = 0.0, len = 0.0;
@@ -610,24 +624,27 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
              std::hypot(x - dx * 0.06, y - dy * 0.06) < 0.42 || std::hypot(x - dx * 0.06, y - dy * 0.06) > 0.7);
     const double depth = varied ? rng.uniform(0.0015, 0.01) : rng.uniform(0.004, 0.008);
     const double yaw = varied ? rng.uniform(-2.5, 2.5) : 0.0;  // tool orientation, as for presses
+    const double closest = std::min({std::hypot(x, y), std::hypot(x + dx * len, y + dy * len),
+                                     std::hypot(x - dx * 0.06, y - dy * 0.06)});
+    const double tilt = varied ? taskTilt(tilts, closest) : 0.0;
     // Varying pressure along the stroke: each quarter ends 1.5-10 mm below the top.
     auto depthAt = [&](int s) { return varied && s > 0 ? rng.uniform(0.0015, 0.01) : depth; };
     if (varied && k % 2 == 0) {
-      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015, yaw), k == 0 ? 1.5 : 0.8);
+      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth, yaw), rng.uniform(0.25, 0.35));
+      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.25, 0.35));
       const double seg = rng.uniform(0.15, 0.25);
-      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw), seg);
-      path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw), 0.5);
+      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt), seg);
+      path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt), 0.5);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
-    path.to(toolDown(x, y, 0.04, yaw), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005, yaw), 0.6);
+    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
+    path.to(toolDown(x, y, 0.005, yaw, kStylusLen, tilt), 0.6);
     const double t0 = path.now();
-    path.to(toolDown(x, y, -depth, yaw), varied ? rng.uniform(0.3, 1.0) : 0.8);
-    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw), 0.5);
-    path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw), 0.6);
+    path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), varied ? rng.uniform(0.3, 1.0) : 0.8);
+    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt), 0.5);
+    path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -643,6 +660,7 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
   p.s = base(name, name, "task_contact", seed);
   p.group = "task_contact/push";
   Path path(kHomeQ);
+  Rng tilts(mix(seed ^ 0x7117'0003ULL));  // tool tilts from their own generator
   const std::array<Vec3, 3> spots{{{0.53, 0.22, 0}, {0.6, 0.0, 0}, {0.53, -0.22, 0}}};
   for (std::size_t k = 0; k < spots.size(); ++k) {
     BoxSpec b;
@@ -659,18 +677,20 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     const double dx = std::cos(ang), dy = std::sin(ang);
     const double back = h + 0.07, push = rng.uniform(0.07, 0.1);
     const double sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
-    path.to(toolDown(sx, sy, 2 * h + 0.06, yaw), k == 0 ? 1.5 : 1.0);
-    path.to(toolDown(sx, sy, 0.015, yaw), 0.8);
+    const double reach = 0.04 + push;
+    const double tilt = taskTilt(tilts, std::min(std::hypot(sx, sy), std::hypot(sx + dx * reach, sy + dy * reach)));
+    path.to(toolDown(sx, sy, 2 * h + 0.06, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 1.0);
+    path.to(toolDown(sx, sy, 0.015, yaw, kStylusLen, tilt), 0.8);
     const double t0 = path.now();
     const double seg = k % 2 == 0 ? rng.uniform(0.25, 0.4) : 0.6;  // faster pushes along the same path
     for (int s = 1; s <= 3; ++s) {
       const double f = (0.04 + push) * s / 3;
-      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015, yaw), seg);
+      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015, yaw, kStylusLen, tilt), seg);
     }
     path.hold(0.2);
     const double f = 0.04 + push;
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw), 0.5);
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw), 0.8);
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw, kStylusLen, tilt), 0.5);
+    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw, kStylusLen, tilt), 0.8);
     p.contacts.emplace_back(t0, path.now());
   }
   path.to(kHomeQ, 1.3);

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <numbers>
 #include <set>
 #include <sstream>
 #include <string>
@@ -205,6 +206,25 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
     }
     EXPECT_GE(task_references, kind == DatasetKind::kPaper ? 10U : 20U);
   }
+}
+
+// Task contacts are made with the tool tilted up to 0.25 rad from the vertical (joint 6 off the
+// straight-down pose pi - q2 - q4), both ways across the set, the elbow within 2.0 rad.
+TEST(DatasetPlan, TaskToolsAreTiltedBothWaysWithinTheElbowRange) {
+  double lowest = 0.0, highest = 0.0;
+  for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, {})) {
+    if (r.group.rfind("task_contact/", 0) != 0) continue;
+    for (const Waypoint& w : r.scenario.trajectory) {
+      if (w.q_rad == kHomeQ) continue;
+      const double tilt = w.q_rad[5] - (std::numbers::pi - w.q_rad[1] - w.q_rad[3]);
+      EXPECT_LE(std::abs(tilt), 0.25 + 1e-12) << r.scenario.name << " t = " << w.t_s;
+      EXPECT_LE(w.q_rad[3], 2.0 + 1e-9) << r.scenario.name << " t = " << w.t_s;
+      lowest = std::min(lowest, tilt);
+      highest = std::max(highest, tilt);
+    }
+  }
+  EXPECT_LT(lowest, -0.1);
+  EXPECT_GT(highest, 0.1);
 }
 
 TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
