@@ -676,9 +676,11 @@ void Registry::setTaskReference(const std::string& task, std::int64_t recording_
     throw InvalidArgument("registry: reference of task '" + task + "': unknown recording " +
                           std::to_string(recording_id));
   }
-  if (rec->kind != "free_air") {
+  // A run of the task without human contact: in free air, or with the task's own contacts
+  // (thesis §2.2).
+  if (rec->kind != "free_air" && rec->kind != "task_contact") {
     throw InvalidArgument("registry: reference of task '" + task + "': recording " + rec->name + " has kind '" +
-                          rec->kind + "', not free_air");
+                          rec->kind + "', not free_air or task_contact (a reference has no human contact)");
   }
   Statement st(impl_->db,
                "INSERT INTO task_references (task, recording_id) VALUES (?, ?) "

@@ -500,20 +500,24 @@ TEST(RegistryRecordings, ContentChecksumIsVerified) {
 
 // ---- task references -----------------------------------------------------------------------
 
-TEST(RegistryTaskReferences, MustBeAnExistingFreeAirRecording) {
+TEST(RegistryTaskReferences, MustBeAnExistingRecordingWithoutHumanContact) {
   Registry r(":memory:");
   const auto fa1 = r.importRecording(recordingCsv("free_air", 1), "fa1").recording.id;
   const auto fa2 = r.importRecording(recordingCsv("free_air", 2), "fa2").recording.id;
-  const auto contact = r.importRecording(recordingCsv("task_contact", 3), "tc").recording.id;
-  EXPECT_THROW(r.setTaskReference("pick", contact), InvalidArgument);
+  const auto task_run = r.importRecording(recordingCsv("task_contact", 3), "tc").recording.id;
+  const auto control = r.importRecording(recordingCsv("control_contact", 4), "cc").recording.id;
+  const std::string msg = messageOf<InvalidArgument>([&] { r.setTaskReference("pick", control); });
+  EXPECT_NE(msg.find("not free_air or task_contact"), std::string::npos) << msg;
   EXPECT_THROW(r.setTaskReference("pick", 999), InvalidArgument);
   EXPECT_FALSE(r.taskReference("pick"));
+  r.setTaskReference("press", task_run);  // the task with its own contacts (thesis §2.2)
+  EXPECT_EQ(r.taskReference("press"), task_run);
   r.setTaskReference("pick", fa1);
   EXPECT_EQ(r.taskReference("pick"), fa1);
   r.setTaskReference("pick", fa2);  // replaces
   r.setTaskReference("place", fa1);
   EXPECT_EQ(r.taskReference("pick"), fa2);
-  const std::vector<std::pair<std::string, std::int64_t>> expected = {{"pick", fa2}, {"place", fa1}};
+  const std::vector<std::pair<std::string, std::int64_t>> expected = {{"pick", fa2}, {"place", fa1}, {"press", task_run}};
   EXPECT_EQ(r.taskReferences(), expected);
 }
 

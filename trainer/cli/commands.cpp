@@ -199,12 +199,14 @@ int runImport(const ImportOptions& o, std::ostream& out) {
       out << "rejected " << f.string() << ": " << e.what() << '\n';
     }
   }
-  // Free-air runs named as references become their task's reference (DBM).
+  // Runs named as references (free air, or the task with its own contacts) become their task's
+  // reference (DBM).
   std::set<std::string> tasks;
   for (const auto& r : reg.listRecordings()) {
     if (r.reference.empty()) continue;
     const auto ref = reg.recordingByName(r.reference);
-    if (ref && ref->kind == "free_air" && !r.task.empty() && reg.taskReference(r.task) != ref->id) {
+    if (ref && (ref->kind == "free_air" || ref->kind == "task_contact") && !r.task.empty() &&
+        reg.taskReference(r.task) != ref->id) {
       reg.setTaskReference(r.task, ref->id);
       tasks.insert(r.task);
     }
