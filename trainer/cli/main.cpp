@@ -68,6 +68,10 @@ int main(int argc, char** argv) {
       train->add_option("--dbm-threshold-factor", to.spec.dbm_threshold_factor,
                         "DBM online threshold as a multiple of the mean distance at the training changepoints (1 = SPEC)")
           ->capture_default_str();
+  auto* none_factor_opt =
+      train->add_option("--dbm-none-factor", to.spec.dbm_none_factor,
+                        "DBM none windows from detections at this fraction of the online threshold (0..1]")
+          ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");
   train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);
@@ -164,6 +168,7 @@ int main(int argc, char** argv) {
         if (unlabelled_opt->count()) merged.train_unlabelled_contact = to.spec.train_unlabelled_contact;
         if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
+        if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;
       } else {
