@@ -195,13 +195,33 @@ std::string buildMjcf(const Scenario& s, const MjcfOptions& options) {
   return o.str();
 }
 
+namespace {
+
+// MuJoCo's default error handler prints and exits the process; this one throws, so an error
+// inside MuJoCo reaches the caller as a ModelError (the twin that hit it is discarded).
+[[noreturn]] void throwMujocoError(const char* message) {
+  throw ModelError(std::string("MuJoCo: ") + (message != nullptr ? message : "unknown error"));
+}
+
+}  // namespace
+
+void installMujocoErrorHandler() {
+  static std::once_flag once;
+  std::call_once(once, [] { mju_user_error = throwMujocoError; });
+}
+
 mjModel_* compileMjcf(const std::string& xml) {
+  installMujocoErrorHandler();
   // MuJoCo 2.2 does not promise that its XML compiler is reentrant; datasets build twins
   // on several threads, so compilation is serialised here (stepping is per mjData, safe).
   static std::mutex compile_mutex;
   const std::lock_guard<std::mutex> lock(compile_mutex);
   auto vfs = std::make_unique<mjVFS>();
   mj_defaultVFS(vfs.get());
+  struct VfsRelease {
+    mjVFS* vfs;
+    ~VfsRelease() { mj_deleteVFS(vfs); }
+  } release{vfs.get()};
   const char* name = "cep_twin.xml";
   if (mj_makeEmptyFileVFS(vfs.get(), name, static_cast<int>(xml.size())) != 0) {
     throw ModelError("MuJoCo: cannot create the in-memory MJCF file");
@@ -210,7 +230,6 @@ mjModel_* compileMjcf(const std::string& xml) {
   std::memcpy(vfs->filedata[idx], xml.data(), xml.size());
   char error[1000] = "";
   mjModel* m = mj_loadXML(name, vfs.get(), error, sizeof(error));
-  mj_deleteVFS(vfs.get());
   if (m == nullptr) throw ModelError(std::string("MuJoCo rejected the MJCF: ") + error);
   return m;
 }

@@ -137,6 +137,21 @@ TEST(MjcfBuilder, WorldObjectsHaveTheirJointsAndBoxesRestOnTheTable) {
   mj_deleteData(d);
 }
 
+// An error inside MuJoCo (its default handler would exit the process) reaches the caller as a
+// ModelError with MuJoCo's message, and MuJoCo keeps working afterwards.
+TEST(MjcfBuilder, MujocoErrorsThrowInsteadOfExitingTheProcess) {
+  installMujocoErrorHandler();
+  try {
+    mju_error("deliberate test error");
+    FAIL() << "mju_error returned";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("MuJoCo: deliberate test error"), std::string::npos) << e.what();
+  }
+  installMujocoErrorHandler();  // idempotent
+  std::unique_ptr<mjModel, decltype(&mj_deleteModel)> m(compileMjcf(buildMjcf(Scenario{})), mj_deleteModel);
+  EXPECT_EQ(m->nu, 7);
+}
+
 TEST(MjcfBuilder, RejectsNonPositiveMassesAndBadXml) {
   Scenario s;
   s.robot_params.link_mass_kg[2] = 0.0;

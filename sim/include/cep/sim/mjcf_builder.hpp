@@ -41,6 +41,11 @@ std::string buildMjcf(const Scenario& scenario, const MjcfOptions& options = {})
 
 /// Compiles MJCF text with MuJoCo (through an in-memory virtual file). The caller owns the
 /// model (free it with mj_deleteModel). Throws ModelError with MuJoCo's message on failure.
+/// Installs the error handler below first.
 mjModel_* compileMjcf(const std::string& xml);
+
+/// Replaces MuJoCo's default error handler (print, then exit the process) with one that throws
+/// ModelError("MuJoCo: <message>"). Idempotent and thread-safe; compileMjcf calls it.
+void installMujocoErrorHandler();
 
 }  // namespace cep::sim
