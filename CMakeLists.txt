@@ -40,11 +40,15 @@ endif()
 if(CEP_NATIVE)
   target_compile_options(cep_build_flags INTERFACE -march=native)
 endif()
+# Sanitizer instrumentation changes GCC 12's inlining so that it reports false (maybe-)
+# uninitialised uses inside system headers (its AVX-512 intrinsics, std::function in
+# std::regex); the plain -Werror build keeps those warnings, sanitizer builds drop them.
 if(CEP_SANITIZE STREQUAL "address")
-  target_compile_options(cep_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_compile_options(cep_build_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+                                                   -Wno-maybe-uninitialized -Wno-uninitialized)
   target_link_options(cep_build_flags INTERFACE -fsanitize=address,undefined)
 elseif(CEP_SANITIZE STREQUAL "thread")
-  target_compile_options(cep_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_compile_options(cep_build_flags INTERFACE -fsanitize=thread -fno-omit-frame-pointer -Wno-maybe-uninitialized -Wno-uninitialized)
   target_link_options(cep_build_flags INTERFACE -fsanitize=thread)
 elseif(NOT CEP_SANITIZE STREQUAL "")
   message(FATAL_ERROR "CEP_SANITIZE must be empty, 'address' or 'thread', not '${CEP_SANITIZE}'")
