@@ -181,20 +181,14 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       }
       reviewed.push_back(&seg);
     }
-    if (isTaskReference(r)) {
-      lr.note = "skipped: the reference run of its task (not a labelled example)";
-      if (progress) {
-        std::lock_guard lock(progress_mutex);
-        progress(++done, inputs.size());
-      }
-      return;
-    }
     // The contact horizon in samples at this recording's rate (at least 1 when set).
     const std::size_t horizon =
         config.contact_horizon_s > 0.0
             ? std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(config.contact_horizon_s * r.sampleRateHz())))
             : 0;
-    if (!reviewed.empty()) {
+    if (isTaskReference(r)) {
+      lr.note = "skipped: the reference run of its task (not a labelled example)";
+    } else if (!reviewed.empty()) {
       // The person's labels replace detector and ground truth: label a copy without ground truth.
       Recording unlabelled = r;
       unlabelled.labels.clear();
