@@ -347,13 +347,7 @@ TEST(ContactEventPipeline, HybridCallsDbmRejectedTbmContactTaskContact) {
       appendEventWindows(set, *r, x, base.features.window - 1, all, recordingClass(*r), 8, group++);
     }
     ASSERT_GT(set.count(ContactClass::kNone), 0u);
-    base.normalizer = Normalizer::fit(set.x);
-    FeatureMatrix scaled = set.x;
-    base.normalizer.apply(scaled);
-    SvmParams p;
-    p.c = 8.0;
-    p.gamma = 1.0 / 128.0;
-    base.svm = SvmModel::train(scaled, set.y, p).data();
+    test::fitTestClassifier(base, set);
   }
   auto run = [&base](double tbm_k) {
     ModelArtifact a = base;

@@ -65,6 +65,12 @@ ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed, co
     const auto events = a.tbm ? a.tbm->detect(r, a.merge_gap) : a.dbm->detect(r, task.free_air, a.merge_gap);
     appendEventWindows(set, r, x, cfg.window - 1, events, recordingClass(r), 4, i);
   }
+  fitTestClassifier(a, set);
+  a.info = {{"created_by", "trainedTestArtifact"}, {"seed", std::to_string(seed)}};
+  return a;
+}
+
+void fitTestClassifier(ModelArtifact& a, const TrainingSet& set) {
   a.normalizer = Normalizer::fit(set.x);
   FeatureMatrix scaled = set.x;
   a.normalizer.apply(scaled);
@@ -72,8 +78,6 @@ ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed, co
   p.c = 8.0;
   p.gamma = 1.0 / 128.0;
   a.svm = SvmModel::train(scaled, set.y, p).data();
-  a.info = {{"created_by", "trainedTestArtifact"}, {"seed", std::to_string(seed)}};
-  return a;
 }
 
 }  // namespace cep::test

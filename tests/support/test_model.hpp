@@ -6,6 +6,7 @@
 
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording.hpp"
+#include "cep/core/training_set.hpp"
 
 namespace cep::test {
 
@@ -23,5 +24,8 @@ SyntheticTask syntheticTask(std::uint32_t seed, double duration_s = 8.0, double 
 /// restricted to `channels` (e.g. a 6-joint arm or a robot without wrist sensor).
 ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed = 7,
                                   const ChannelSet& channels = ChannelSet::all());
+
+/// Fits `a`'s normaliser and RBF SVM (C = 8, gamma = 1/128, with probabilities) to `set`.
+void fitTestClassifier(ModelArtifact& a, const TrainingSet& set);
 
 }  // namespace cep::test

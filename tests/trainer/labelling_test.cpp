@@ -42,6 +42,10 @@ struct Fixture {
   }
 };
 
+void dropMeta(Recording& r, const std::string& key) {
+  std::erase_if(r.metadata, [&](const auto& kv) { return kv.first == key; });
+}
+
 bool inTrueContact(const Recording& r, std::size_t s) { return !r.events.empty() && r.events[s] != 0; }
 
 TEST(Labelling, TbmWindowsComeFromDetectedEventsWithGroundTruthLabels) {
@@ -239,7 +243,7 @@ TEST(Labelling, DbmAgainstATaskReferenceFindsTheInteractionsAndTrainsTaskContact
 
   // A mixed run against a task reference must say how many interactions it had.
   for (auto& r : f.recs) {
-    if (r.name == "press_mixed") r.recording.metadata.erase(std::remove_if(r.recording.metadata.begin(), r.recording.metadata.end(), [](const auto& kv) { return kv.first == "interactions"; }), r.recording.metadata.end());
+    if (r.name == "press_mixed") dropMeta(r.recording, "interactions");
   }
   try {
     labelRecordings(f.inputs, f.config);
@@ -289,7 +293,7 @@ TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
   {
     Fixture f(DetectionMethod::kDbm);
     for (auto& r : f.recs) {
-      if (r.name == "task_0_collision") r.recording.metadata.erase(std::remove_if(r.recording.metadata.begin(), r.recording.metadata.end(), [](const auto& kv) { return kv.first == "contacts"; }), r.recording.metadata.end());
+      if (r.name == "task_0_collision") dropMeta(r.recording, "contacts");
     }
     try {
       labelRecordings(f.inputs, f.config);
