@@ -7,7 +7,10 @@
 #include <exception>
 #include <fstream>
 #include <iostream>
+#include <filesystem>
 #include <string>
+#include <system_error>
+#include <vector>
 
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
@@ -61,6 +64,28 @@ int datasetCommand(const std::string& which, const std::string& out, std::uint64
   return 0;
 }
 
+// `cep-sim scenarios`: writes the planned scenarios of a dataset as JSON files (no simulation),
+// so any recording of it can be inspected, edited and re-run with `cep-sim run`.
+int scenariosCommand(const std::string& which, const std::string& out, std::uint64_t seed) {
+  cep::sim::DatasetOptions options;
+  options.seed = seed;
+  const auto kind = which == "paper" ? cep::sim::DatasetKind::kPaper : cep::sim::DatasetKind::kPainting;
+  const std::vector<cep::sim::Scenario> scenarios = cep::sim::datasetScenarios(kind, options);
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) throw cep::Error("cannot create " + out + ": " + ec.message());
+  for (const cep::sim::Scenario& s : scenarios) {
+    const std::filesystem::path path = std::filesystem::path(out) / (s.name + ".json");
+    std::ofstream file(path, std::ios::trunc);
+    if (!file) throw cep::Error("cannot write " + path.string());
+    file << cep::sim::toJson(s) << '\n';
+    if (!file) throw cep::Error("write failed for " + path.string());
+  }
+  std::cout << out << ": " << scenarios.size() << " scenarios of the " << cep::sim::datasetName(kind)
+            << " dataset (seed " << seed << ")\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -86,6 +111,15 @@ int main(int argc, char** argv) {
   dataset->add_option("--out", dataset_out, "Output directory")->required();
   dataset->add_option("--seed", dataset_seed, "Dataset seed")->capture_default_str();
   dataset->add_option("--threads", dataset_threads, "Worker threads (0 = all cores)")->capture_default_str();
+  std::string scenarios_kind, scenarios_out;
+  std::uint64_t scenarios_seed = cep::sim::DatasetOptions{}.seed;
+  auto* scenarios = app.add_subcommand(
+      "scenarios", "Write a dataset's planned scenarios as JSON (no simulation; `run` one to record it)");
+  scenarios->add_option("kind", scenarios_kind, "paper or painting")
+      ->required()
+      ->check(CLI::IsMember({"paper", "painting"}));
+  scenarios->add_option("--out", scenarios_out, "Output directory")->required();
+  scenarios->add_option("--seed", scenarios_seed, "Dataset seed")->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -98,6 +132,7 @@ int main(int argc, char** argv) {
     if (*run) return runCommand(scenario_path, out);
     if (*plot) return plotCommand(recording_path, plot_out, width);
     if (*dataset) return datasetCommand(dataset_kind, dataset_out, dataset_seed, dataset_threads);
+    if (*scenarios) return scenariosCommand(scenarios_kind, scenarios_out, scenarios_seed);
   } catch (const std::exception& e) {
     std::cerr << e.what() << "\n";
     return 2;

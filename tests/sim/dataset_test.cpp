@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -408,6 +409,33 @@ TEST(BuildDataset, FailsWithErrorWhenTheDirectoryCannotBeCreated) {
   std::ostringstream sink;
   EXPECT_THROW(buildDataset(DatasetKind::kPaper, file / "sub", o, sink), Error);
   fs::remove_all(file);
+}
+
+TEST(DatasetCli, ScenariosWritesThePlanAsJsonThatRunsToTheSameRecording) {
+  const fs::path dir = freshDir("scenarios_cli");
+  const std::string bin = std::string(CEP_BIN_DIR) + "/cep-sim";
+  ASSERT_EQ(std::system((bin + " scenarios painting --seed 5 --out " + dir.string() + " > /dev/null").c_str()), 0);
+  DatasetOptions o;
+  o.seed = 5;
+  const std::vector<Scenario> plan = datasetScenarios(DatasetKind::kPainting, o);
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.path().extension() == ".json" ? 1 : 0;
+  EXPECT_EQ(files, plan.size());
+  for (const Scenario& s : plan) EXPECT_EQ(loadScenario((dir / (s.name + ".json")).string()), s) << s.name;
+  // `cep-sim run` of a written scenario records what the dataset records for it, byte for byte.
+  const Scenario& last = plan.back();
+  const fs::path out = dir / "run.csv";
+  ASSERT_EQ(std::system((bin + " run " + (dir / (last.name + ".json")).string() + " --out " + out.string() +
+                         " > /dev/null")
+                            .c_str()),
+            0);
+  std::ostringstream direct;
+  writeRecordingCsv(runScenario(last), direct);
+  EXPECT_EQ(readFile(out), direct.str());
+  const int rc = std::system((bin + " scenarios kitchen --out " + dir.string() + " 2> /dev/null").c_str());
+  EXPECT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 2);
+  fs::remove_all(dir);
 }
 
 }  // namespace
