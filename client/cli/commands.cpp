@@ -227,6 +227,9 @@ int runInspect(const std::filesystem::path& model, std::ostream& out) {
   out << "features         " << a.feature_names.size() << " (N = " << a.features.window << ", kappa = "
       << a.features.lag << ", omega_max = " << a.features.omega_max_hz << " Hz, rate = " << a.features.sample_rate_hz
       << " Hz)\n";
+  out << "classifier input " << toString(a.classifier_input)
+      << (a.classifier_input == ClassifierInput::kDeviation ? " (tau_ext and w minus the reference run's)" : "")
+      << '\n';
   std::string cols;
   for (const auto& c : a.channels.columnNames()) cols += (cols.empty() ? "" : ",") + c;
   out << "channels         " << cols << '\n';

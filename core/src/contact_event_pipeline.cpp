@@ -103,7 +103,16 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
 
   PipelineStep& s = step_;
   s.t = frame.t;
-  s.window_ready = extractor_.push(frame);
+  // Same trajectory time in the reference run; its last frame is held past its end.
+  const Frame* ref = nullptr;
+  if (a.dbm) {
+    const double idx = std::round((frame.t - t0_) * reference_rate_hz_);
+    const std::size_t last = reference_->frames.size() - 1;
+    const std::size_t i = idx <= 0.0 ? 0 : (idx >= static_cast<double>(last) ? last : static_cast<std::size_t>(idx));
+    ref = &reference_->frames[i];
+  }
+  s.window_ready = a.classifier_input == ClassifierInput::kDeviation ? extractor_.push(deviationFrame(frame, *ref))
+                                                                     : extractor_.push(frame);
   s.classified = false;
   s.probability.fill(0.0);
   s.distance = 0.0;
@@ -112,11 +121,7 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   bool dbm_flag = false;
   if (a.tbm) tbm_flag = a.tbm->flag(frame);
   if (a.dbm) {
-    // Same trajectory time in the reference run; its last frame is held past its end.
-    const double idx = std::round((frame.t - t0_) * reference_rate_hz_);
-    const std::size_t last = reference_->frames.size() - 1;
-    const std::size_t i = idx <= 0.0 ? 0 : (idx >= static_cast<double>(last) ? last : static_cast<std::size_t>(idx));
-    s.distance = a.dbm->distance(frame, reference_->frames[i]);
+    s.distance = a.dbm->distance(frame, *ref);
     dbm_flag = s.distance > a.dbm->threshold();
   }
 

@@ -228,6 +228,21 @@ std::optional<DetectionMethod> parseDetectionMethod(std::string_view name) noexc
   return std::nullopt;
 }
 
+std::string_view toString(ClassifierInput input) noexcept {
+  switch (input) {
+    case ClassifierInput::kSensors: return "sensors";
+    case ClassifierInput::kDeviation: return "deviation";
+  }
+  return "unknown";
+}
+
+std::optional<ClassifierInput> parseClassifierInput(std::string_view name) noexcept {
+  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation}) {
+    if (toString(c) == name) return c;
+  }
+  return std::nullopt;
+}
+
 void ModelArtifact::validate() const {
   auto bad = [](const std::string& what) { throw ModelError("model artifact: " + what); };
   try {
@@ -254,6 +269,10 @@ void ModelArtifact::validate() const {
   if (need_dbm != dbm.has_value()) {
     bad(std::string("method ") + std::string(toString(method)) + (need_dbm ? " needs" : " must not have") +
         " a distance detector");
+  }
+  if (classifier_input == ClassifierInput::kDeviation && !need_dbm) {
+    bad("classifier input 'deviation' needs a reference run: method dbm or hybrid, not " +
+        std::string(toString(method)));
   }
   if (tbm && !channels.covers(tbm->channels())) bad("threshold detector uses channels the model lacks");
   if (dbm && !channels.covers(dbm->channels())) bad("distance detector uses channels the model lacks");
@@ -313,7 +332,7 @@ bool ModelArtifact::operator==(const ModelArtifact& o) const {
     if (a.has_value() != b.has_value()) return false;
     return !a || (a->channels() == b->channels() && a->scales() == b->scales() && a->threshold() == b->threshold());
   };
-  return method == o.method && features == o.features && channels == o.channels && feature_names == o.feature_names &&
+  return method == o.method && features == o.features && classifier_input == o.classifier_input && channels == o.channels && feature_names == o.feature_names &&
          normalizer == o.normalizer && same_tbm(tbm, o.tbm) && same_dbm(dbm, o.dbm) && merge_gap == o.merge_gap &&
          svm == o.svm && info == o.info;
 }
@@ -324,6 +343,7 @@ std::string serializeArtifact(const ModelArtifact& a) {
   j["format"] = ModelArtifact::kFormatVersion;
   j["method"] = std::string(toString(a.method));
   j["features"] = toJson(a.features);
+  j["classifier_input"] = std::string(toString(a.classifier_input));
   j["channels"] = toJson(a.channels);
   j["feature_names"] = a.feature_names;
   j["normalizer"] = {{"min", a.normalizer.min()}, {"max", a.normalizer.max()}};
@@ -385,6 +405,12 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
   if (!m) fail(source, "/method '" + method + "' is not one of tbm, dbm, hybrid");
   a.method = *m;
   a.features = featureConfigFromJson(field(j, "features", "", source), source);
+  if (j.contains("classifier_input")) {
+    const std::string input = getString(j, "classifier_input", "", source);
+    const auto c = parseClassifierInput(input);
+    if (!c) fail(source, "/classifier_input '" + input + "' is not one of sensors, deviation");
+    a.classifier_input = *c;
+  }
   a.channels = channelsFromColumns(getStrings(j, "channels", "", source), source);
   a.feature_names = getStrings(j, "feature_names", "", source);
   const json& norm = field(j, "normalizer", "", source);

@@ -372,5 +372,45 @@ TEST_F(DistanceDetectorPipeline, SameSeedReferenceIsZeroOutsideTheContacts) {
   }
 }
 
+TEST(Deviation, FrameSubtractsTheReferencesSensorChannelsOnly) {
+  std::mt19937 rng(7);
+  const Frame x = randomFrame(rng), y = randomFrame(rng);
+  const Frame d = deviationFrame(x, y);
+  for (std::size_t j = 0; j < kJointCount; ++j) EXPECT_EQ(d.tau_ext[j], x.tau_ext[j] - y.tau_ext[j]);
+  for (std::size_t k = 0; k < kWrenchDim; ++k) EXPECT_EQ(d.w[k], x.w[k] - y.w[k]);
+  EXPECT_EQ(d.t, x.t);
+  EXPECT_EQ(d.p, x.p);
+  EXPECT_EQ(d.o, x.o);
+  EXPECT_EQ(d.q, x.q);
+  // A frame's deviation from itself is zero in every sensor channel.
+  const Frame z = deviationFrame(x, x);
+  for (std::size_t c = 0; c < kSensorChannelCount; ++c) EXPECT_EQ(sensorChannel(z, c), 0.0);
+}
+
+TEST(Deviation, RecordingIsAlignedAsTheDistanceAndHoldsTheReferencesLastFrame) {
+  std::mt19937 rng(11);
+  Recording x, y;
+  for (int i = 0; i < 6; ++i) x.frames.push_back(randomFrame(rng));
+  for (int i = 0; i < 4; ++i) y.frames.push_back(randomFrame(rng));
+  x.labels.assign(6, ContactClass::kControlContact);
+  x.events = {0, 1, 1, 1, 0, 0};
+  x.contact_force = {0, 1, 2, 3, 0, 0};
+  x.metadata = {{"kind", "control_contact"}};
+  const Recording d = deviationRecording(x, y);
+  ASSERT_EQ(d.frames.size(), 6U);
+  for (std::size_t i = 0; i < 6; ++i) {
+    const Frame& ref = y.frames[std::min<std::size_t>(i, 3)];  // held past the reference's end
+    for (std::size_t j = 0; j < kJointCount; ++j) EXPECT_EQ(d.frames[i].tau_ext[j], x.frames[i].tau_ext[j] - ref.tau_ext[j]);
+    for (std::size_t k = 0; k < kWrenchDim; ++k) EXPECT_EQ(d.frames[i].w[k], x.frames[i].w[k] - ref.w[k]);
+    EXPECT_EQ(d.frames[i].q, x.frames[i].q);
+  }
+  EXPECT_EQ(d.labels, x.labels);
+  EXPECT_EQ(d.events, x.events);
+  EXPECT_EQ(d.contact_force, x.contact_force);
+  EXPECT_EQ(d.metadata, x.metadata);
+  EXPECT_THROW(deviationRecording(x, Recording{}), InvalidArgument);
+  EXPECT_TRUE(deviationRecording(Recording{}, Recording{}).frames.empty());
+}
+
 }  // namespace
 }  // namespace cep

@@ -149,6 +149,36 @@ TEST(ModelArtifact, DbmModelMustNotPredictTaskContact) {
   EXPECT_THROW(serializeArtifact(a), ModelError);
 }
 
+TEST(ModelArtifact, ClassifierInputRoundTripsAndDefaultsToSensors) {
+  ModelArtifact a = dbmArtifact();
+  a.classifier_input = ClassifierInput::kDeviation;
+  const std::string bytes = serializeArtifact(a);
+  EXPECT_EQ(json::parse(payloadOf(bytes))["classifier_input"], "deviation");
+  const ModelArtifact back = parseArtifact(bytes);
+  EXPECT_EQ(back.classifier_input, ClassifierInput::kDeviation);
+  EXPECT_FALSE(back == dbmArtifact());  // the input is part of the model
+  // Artifacts written before the field existed read as the sensors.
+  json j = json::parse(payloadOf(serializeArtifact(dbmArtifact())));
+  EXPECT_EQ(j["classifier_input"], "sensors");
+  j.erase("classifier_input");
+  EXPECT_EQ(parseArtifact(withPayload(j.dump())).classifier_input, ClassifierInput::kSensors);
+  expectModelError(editedJson([](json& x) { x["classifier_input"] = "residual"; }),
+                   "/classifier_input 'residual' is not one of sensors, deviation");
+  expectModelError(editedJson([](json& x) { x["classifier_input"] = 1; }), "/classifier_input is not a string");
+}
+
+TEST(ModelArtifact, DeviationInputNeedsAReferenceRun) {
+  ModelArtifact a = tbmArtifact();
+  a.classifier_input = ClassifierInput::kDeviation;
+  try {
+    a.validate();
+    FAIL() << "a TBM model with deviation input validated";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("needs a reference run"), std::string::npos) << e.what();
+  }
+  expectModelError(editedJson([](json& x) { x["classifier_input"] = "deviation"; }), "needs a reference run");
+}
+
 TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
   const auto dir = std::filesystem::temp_directory_path() / ("cep_artifact_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
@@ -158,6 +188,12 @@ TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
   EXPECT_TRUE(loadArtifact(path) == tbmArtifact());
   EXPECT_THROW(loadArtifact(dir / "absent.cepmodel"), Error);
   std::filesystem::remove_all(dir);
+}
+
+TEST(ClassifierInput, NamesRoundTrip) {
+  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation}) EXPECT_EQ(parseClassifierInput(toString(c)), c);
+  EXPECT_FALSE(parseClassifierInput("Deviation").has_value());
+  EXPECT_FALSE(parseClassifierInput("").has_value());
 }
 
 TEST(DetectionMethod, NamesRoundTrip) {

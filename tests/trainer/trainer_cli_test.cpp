@@ -447,6 +447,28 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
   EXPECT_NE(delay.err.find("decision_delay_s needs time_constant_s"), std::string::npos) << delay.err;
 }
 
+TEST_F(TrainerCliTest, ClassifierInputDeviationIsStoredInTheArtifactAndRefusedForTbm) {
+  const fs::path recs = writeCollection("recs");
+  const CliRun t = reg("train --recordings " + recs.string() + " --method hybrid --classifier-input deviation" + kFast +
+                       "--quiet");
+  ASSERT_EQ(t.exit_code, 0) << where(t);
+  const fs::path artifact = dir_ / "m.cepmodel";
+  ASSERT_EQ(reg("export 1 --out " + artifact.string()).exit_code, 0);
+  const ModelArtifact loaded = loadArtifact(artifact);
+  EXPECT_EQ(loaded.method, DetectionMethod::kHybrid);
+  EXPECT_EQ(loaded.classifier_input, ClassifierInput::kDeviation);
+  // The held-out replay runs the deviation model (against each recording's reference).
+  const CliRun ev = reg("evaluate 1 --split all");
+  EXPECT_EQ(ev.exit_code, 0) << where(ev);
+  EXPECT_NE(ev.out.find("verdict at onset + 300 ms"), std::string::npos) << where(ev);
+  const CliRun tbm = reg("train --method tbm --classifier-input deviation" + kFast + "--quiet");
+  EXPECT_NE(tbm.exit_code, 0) << where(tbm);
+  EXPECT_NE((tbm.out + tbm.err).find("needs a reference run"), std::string::npos) << where(tbm);
+  const CliRun bad = reg("train --method dbm --classifier-input raw" + kFast + "--quiet");
+  EXPECT_NE(bad.exit_code, 0) << where(bad);
+  EXPECT_NE((bad.out + bad.err).find("--classifier-input"), std::string::npos) << where(bad);
+}
+
 TEST_F(TrainerCliTest, UnknownMethodIsRejected) {
   const CliRun r = reg("train --method svm" + kFast);
   EXPECT_NE(r.exit_code, 0) << where(r);
@@ -542,6 +564,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   EXPECT_EQ(s["method"], "tbm");
   EXPECT_EQ(s["dbm_threshold_factor"], 0.5);
   EXPECT_EQ(s["dbm_none_factor"], 1.0);
+  EXPECT_EQ(s["classifier_input"], "sensors");
   ASSERT_TRUE(db.model(1));
   EXPECT_EQ(json::parse(db.model(1)->metrics_json)["cv"]["grouped"]["folds"], 3);
 }

@@ -38,7 +38,9 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
   EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
+  EXPECT_EQ(d.classifier_input, ClassifierInput::kSensors);  // SPEC §4: the windows as measured
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
+  s.classifier_input = ClassifierInput::kDeviation;
   s.train_unlabelled_contact = false;
   s.contact_horizon_s = 0.5;
   s.dbm_threshold_factor = 0.5;
@@ -52,6 +54,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_FALSE(back.train_unlabelled_contact);
   EXPECT_EQ(back.contact_horizon_s, 0.5);
   EXPECT_EQ(back.dbm_threshold_factor, 0.5);
+  EXPECT_EQ(back.classifier_input, ClassifierInput::kDeviation);
   auto message = [](const std::string& text) {
     try {
       parseTrainingSpec(text);
@@ -71,6 +74,10 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
             std::string::npos);
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
   EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
+  EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})").find("$.classifier_input: expected \"sensors\" or \"deviation\""),
+            std::string::npos);
+  EXPECT_NE(message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),
+            std::string::npos);
   EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
   EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }

@@ -72,6 +72,12 @@ int main(int argc, char** argv) {
       train->add_option("--dbm-none-factor", to.spec.dbm_none_factor,
                         "DBM none windows from detections at this fraction of the online threshold (0..1]")
           ->capture_default_str();
+  std::string classifier_input = "sensors";
+  auto* input_opt =
+      train->add_option("--classifier-input", classifier_input,
+                        "DBM/HYBRID classifier windows from the sensors as measured (SPEC) or their deviation from the reference run")
+          ->check(CLI::IsMember({"sensors", "deviation"}))
+          ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");
   train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);
@@ -169,6 +175,7 @@ int main(int argc, char** argv) {
         if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
         if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
+        if (input_opt->count()) merged.classifier_input = *cep::parseClassifierInput(classifier_input);
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;
       } else {
@@ -177,6 +184,7 @@ int main(int argc, char** argv) {
         to.spec.log2_gamma = log2_gamma;
         to.spec.select_by = *parseCvKind(select_by);
         to.spec.auto_activate_margin = margin;
+        to.spec.classifier_input = *cep::parseClassifierInput(classifier_input);
       }
       if (to.spec.split == "all") to.spec.split = "";
       return runTrain(to, std::cout);

@@ -258,6 +258,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.dbm_threshold_factor = spec.dbm_threshold_factor;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
+  lc.classifier_input = spec.classifier_input;
   lc.threads = spec.threads;
   if (!spec.reviewed_segments_csv.empty()) lc.reviewed = parseSegmentsCsv(spec.reviewed_segments_csv, "reviewed segments");
   return lc;
@@ -295,6 +296,9 @@ void TrainingSpec::validate() const {
   }
   if (!(dbm_threshold_factor > 0.0 && dbm_threshold_factor <= 10.0)) {
     throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
+  }
+  if (classifier_input == ClassifierInput::kDeviation && method == DetectionMethod::kTbm) {
+    throw InvalidArgument("training spec: classifier_input \"deviation\" needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
     throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");
@@ -352,6 +356,10 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
     } else if (key == "train_unlabelled_contact") {
       if (!v.is_boolean()) specError(path, "expected true or false");
       s.train_unlabelled_contact = v.get<bool>();
+    } else if (key == "classifier_input") {
+      const auto c = v.is_string() ? parseClassifierInput(v.get<std::string>()) : std::nullopt;
+      if (!c) specError(path, "expected \"sensors\" or \"deviation\"");
+      s.classifier_input = *c;
     } else if (key == "contact_horizon_s") {
       s.contact_horizon_s = getNumber(v, path);
     } else if (key == "stride") {
@@ -415,6 +423,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"dbm_threshold_factor", s.dbm_threshold_factor},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
+            {"classifier_input", std::string(toString(s.classifier_input))},
             {"stride", s.stride},
             {"balance_classes", s.balance_classes},
             {"folds", s.folds},
@@ -657,6 +666,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
   a.tbm = labelling.tbm;
   a.dbm = labelling.dbm;
   a.merge_gap = spec.merge_gap;
+  a.classifier_input = spec.classifier_input;
   a.svm = svm.data();
   a.info = {{"created_by", "cep-trainer"},
             {"created_at", utcNow()},

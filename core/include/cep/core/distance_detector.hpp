@@ -89,4 +89,14 @@ class DistanceDetector {
   std::array<bool, kDistanceDimCount> present_{};      // dimension k is compared
 };
 
+/// The deviation of an execution frame from the reference frame at the same trajectory time
+/// (the classifier input ClassifierInput::kDeviation): tau_ext and w minus the reference's;
+/// t, p, o and q as measured. Pure.
+Frame deviationFrame(const Frame& execution, const Frame& reference) noexcept;
+
+/// deviationFrame of every frame of `execution`, aligned as DistanceDetector::distances()
+/// (sample i against reference sample min(i, last)); metadata, labels, events and contact
+/// force are kept. Throws InvalidArgument if the execution has frames and the reference none.
+Recording deviationRecording(const Recording& execution, const Recording& reference);
+
 }  // namespace cep

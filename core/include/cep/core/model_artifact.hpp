@@ -38,6 +38,21 @@ std::string_view toString(DetectionMethod m) noexcept;
 /// Parses "tbm", "dbm", "hybrid" (case-sensitive); nullopt otherwise.
 std::optional<DetectionMethod> parseDetectionMethod(std::string_view name) noexcept;
 
+/// What the classifier's window features (SPEC §4) are computed from.
+enum class ClassifierInput : std::uint8_t {
+  kSensors = 0,    ///< the stream's frames as measured (SPEC §4, the thesis)
+  /// DBM and HYBRID only (beyond the thesis): the deviation from the task's reference run at
+  /// the same trajectory time, tau_ext and w minus the reference's (p, o, q as measured), the
+  /// same alignment as the distance d_t (deviationFrame). The task's own dynamics and contacts,
+  /// which the reference run contains, cancel; what is left is the interaction.
+  kDeviation = 1,
+};
+
+/// "sensors", "deviation".
+std::string_view toString(ClassifierInput input) noexcept;
+/// Parses "sensors", "deviation" (case-sensitive); nullopt otherwise.
+std::optional<ClassifierInput> parseClassifierInput(std::string_view name) noexcept;
+
 /// A trained model as a value. The SVM's integer labels are contact class ids (SPEC §1).
 struct ModelArtifact {
   /// Version of the artifact format written by this build; loading accepts 1..kFormatVersion.
@@ -45,6 +60,9 @@ struct ModelArtifact {
 
   DetectionMethod method = DetectionMethod::kTbm;
   FeatureConfig features;                      ///< N, kappa, omega_max, sample rate
+  /// What the window features are computed from; kDeviation needs a DBM or HYBRID method.
+  /// JSON `classifier_input`, absent in artifacts written before it existed (= kSensors).
+  ClassifierInput classifier_input = ClassifierInput::kSensors;
   ChannelSet channels;                         ///< channels the model needs from a stream
   std::vector<std::string> feature_names;      ///< = featureNames(channels), stored to detect mismatches
   Normalizer normalizer;                       ///< min-max map of the training set

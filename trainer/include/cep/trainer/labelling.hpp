@@ -69,6 +69,10 @@ struct LabellingConfig {
   /// long steady presses and pushes weighs the classifier towards their middle. docs/training.md
   /// has the measured effect.
   double contact_horizon_s = 0.0;
+  /// DBM: compute the windows from the recordings (kSensors, SPEC §4) or from their deviation
+  /// from the reference run (kDeviation, deviationRecording). A recording without a reference
+  /// has no DBM windows either way.
+  ClassifierInput classifier_input = ClassifierInput::kSensors;
   unsigned threads = 0;           ///< recordings labelled in parallel (0 = all cores)
   /// Reviewed segments (TBM): a recording named here takes its windows from these segments and
   /// their labels instead of the detector and its ground truth.

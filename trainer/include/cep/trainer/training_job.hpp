@@ -43,6 +43,9 @@ struct TrainingSpec {
   double dbm_threshold_factor = 1.0;    ///< see LabellingConfig::dbm_threshold_factor (1: SPEC §5)
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
+  /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
+  /// run (see ClassifierInput; default kSensors, the thesis). Stored in the model artifact.
+  ClassifierInput classifier_input = ClassifierInput::kSensors;
   std::size_t stride = 10;              ///< [samples] between training windows inside an event (20 ms at 500 Hz)
   bool balance_classes = true;          ///< weight C per class by (rows / (classes * rows of class))
   int folds = 10;                       ///< k of the k-fold cross-validation
