@@ -347,7 +347,8 @@ Interaction randomInteraction(Rng& rng, InteractionType type, const std::string&
   }
   if (type == InteractionType::kGuide) i.turn_rad = rng.uniform(-0.7, 0.7);
   if (body == "link1") {
-    // Only a horizontal force at link1 is felt (by joint 1).
+    // Only a horizontal force at link1 can be felt (by joint 1), and only off its axis: the
+    // control generator then puts the hand on the link's surface, pushing tangentially.
     i.direction[2] = 0.0;
     const double h = std::hypot(i.direction[0], i.direction[1]);
     i.direction = h > 1e-6 ? Vec3{i.direction[0] / h, i.direction[1] / h, 0.0} : Vec3{0.0, 1.0, 0.0};
@@ -725,6 +726,7 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
   // The control scenarios' own draws (creep, hand directions and forces) come from a second
   // generator, so the main one (and the collision recordings drawn from it next) is unchanged.
   Rng rc(mix(seed ^ 0xC0C0'7AC7ULL));
+  Rng rl(mix(seed ^ 0x0BA5'E11AULL));  // hand points and directions on the base link (link1)
   for (std::size_t k = 0; k < 9; ++k) {
     const Plan& ref = out[k];
     Plan p;
@@ -791,6 +793,20 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
       const double max_len = win.second - (is_pause ? 0.05 : 0.0) - start;
       Interaction i = randomInteraction(rng, t, body, std::round(start * 100) / 100, max_len);
       i.duration_s = std::round(std::min(i.duration_s, max_len) * 100) / 100;
+      if (body == "link1") {
+        // A hand on the base link acts through joint 1 only, and only with the tangential part
+        // of its force: a force through the axis is borne by the base. A person who turns the
+        // robot there pushes tangentially on the link's surface (capsule radius 0.07 m, 0.10-0.22 m
+        // up), either way round. Point and direction are set for the joint-1 angle at the
+        // force's peak; the link turns little during a hand contact. Own generator: every other
+        // draw of the plan is unchanged.
+        const double phi = rl.uniform(-kPi, kPi), up = std::round(rl.uniform(0.10, 0.22) * 1000) / 1000;
+        const double turn = rl.uniform(0.0, 1.0) < 0.5 ? -1.0 : 1.0;
+        const double q1 = traj.at(i.start_s + i.rise_s).q[0];
+        i.point_m = {std::round(0.07 * std::cos(phi) * 10000) / 10000, std::round(0.07 * std::sin(phi) * 10000) / 10000, up};
+        const double psi = phi + q1 + turn * kPi / 2;  // world azimuth of the tangential force
+        i.direction = {std::cos(psi), std::sin(psi), 0.0};
+      }
       if (!is_pause && body != "link1") {
         // A hand that holds the moving arm back: the force against the point's velocity
         // shortly after onset (when the point moves faster than 0.1 m/s there).

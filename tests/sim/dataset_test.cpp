@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -226,6 +227,33 @@ TEST(DatasetPlan, TaskToolsAreTiltedBothWaysWithinTheElbowRange) {
   }
   EXPECT_LT(lowest, -0.1);
   EXPECT_GT(highest, 0.1);
+}
+
+// A hand on link1 (the base link) is on its surface and pushes tangentially at the force's
+// peak, so joint 1 feels it; a force through the axis would load no joint.
+TEST(DatasetPlan, BaseLinkHandsPushTangentiallyOnTheSurface) {
+  std::size_t seen = 0;
+  for (std::uint64_t seed : {2026ULL, 7ULL, 11ULL}) {
+    DatasetOptions o;
+    o.seed = seed;
+    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
+      const Trajectory traj(r.scenario.trajectory);
+      for (const Interaction& i : r.scenario.interactions) {
+        if (i.body != "link1") continue;
+        ++seen;
+        EXPECT_NEAR(std::hypot(i.point_m[0], i.point_m[1]), 0.07, 1e-3) << r.scenario.name;
+        EXPECT_GE(i.point_m[2], 0.10);
+        EXPECT_LE(i.point_m[2], 0.22);
+        EXPECT_EQ(i.direction[2], 0.0);
+        const double q1 = traj.at(i.start_s + i.rise_s).q[0];
+        const double rx = std::cos(q1) * i.point_m[0] - std::sin(q1) * i.point_m[1];
+        const double ry = std::sin(q1) * i.point_m[0] + std::cos(q1) * i.point_m[1];
+        const double torque = rx * i.direction[1] - ry * i.direction[0];  // z of r x unit force
+        EXPECT_NEAR(std::abs(torque), 0.07, 2e-3) << r.scenario.name << ": not tangential";
+      }
+    }
+  }
+  EXPECT_GE(seen, 3U);
 }
 
 TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {

@@ -181,6 +181,38 @@ TEST(TwinHandPush, GivesPositiveTauOnThePushedJointsAndControlContactLabels) {
   }
 }
 
+// A hand on the base link: a force through the joint-1 axis loads no joint; the same force
+// tangential at the surface gives tau1 = r F (r = 0.07 m, the capsule radius), and the other
+// joints, above link1, feel nothing.
+TEST(TwinHandPush, BaseLinkFeelsOnlyTheTangentialForceThroughJoint1) {
+  auto plateau = [](const Recording& r, std::size_t j) {
+    auto mean = [&](double t0, double t1) {
+      double sum = 0.0;
+      int n = 0;
+      for (const Frame& f : r.frames) {
+        if (f.t >= t0 && f.t < t1) {
+          sum += f.tau_ext[j];
+          ++n;
+        }
+      }
+      return sum / n;
+    };
+    return mean(0.9, 1.3) - mean(0.1, 0.45);
+  };
+  Scenario radial = handPush(2.0, 30.0);
+  radial.interactions[0].body = "link1";
+  radial.interactions[0].point_m = {0.07, 0.0, 0.15};
+  radial.interactions[0].direction = {-1.0, 0.0, 0.0};  // at q1 = 0 the point is at +x: towards the axis
+  Scenario tangential = radial;
+  tangential.interactions[0].direction = {0.0, 1.0, 0.0};
+  const Recording a = runScenario(radial), b = runScenario(tangential);
+  std::cout << "[figures] base link 30 N: radial delta tau1 " << plateau(a, 0) << " Nm, tangential "
+            << plateau(b, 0) << " Nm (expected r F = 2.1)\n";
+  EXPECT_NEAR(plateau(a, 0), 0.0, 0.15);
+  EXPECT_NEAR(plateau(b, 0), 0.07 * 30.0, 0.25);
+  for (std::size_t j = 1; j < kJointCount; ++j) EXPECT_NEAR(plateau(b, j), 0.0, 0.3) << "joint " << j + 1;
+}
+
 TEST(TwinClosedLoop, CollisionWithDummyIsSensedAndStopHaltsTheArm) {
   // Joint 1 sweeps the gripper through the dummy's shoulder.
   Scenario s;
