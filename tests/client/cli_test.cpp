@@ -149,6 +149,7 @@ TEST_F(CliTest, DemoRunsEndToEndAndInspectReadsItsModel) {
   ASSERT_EQ(i.exit_code, 0) << i.err;
   EXPECT_NE(i.out.find("method           tbm"), std::string::npos) << i.out;
   EXPECT_NE(i.out.find("features         184"), std::string::npos) << i.out;
+  EXPECT_NE(i.out.find("classifier input sensors"), std::string::npos) << i.out;
 
   // A flipped byte is caught by the checksum, with a clear message and no crash.
   std::string bytes = slurp(out / "model.cepmodel");
