@@ -332,9 +332,9 @@ bool ModelArtifact::operator==(const ModelArtifact& o) const {
     if (a.has_value() != b.has_value()) return false;
     return !a || (a->channels() == b->channels() && a->scales() == b->scales() && a->threshold() == b->threshold());
   };
-  return method == o.method && features == o.features && classifier_input == o.classifier_input && channels == o.channels && feature_names == o.feature_names &&
-         normalizer == o.normalizer && same_tbm(tbm, o.tbm) && same_dbm(dbm, o.dbm) && merge_gap == o.merge_gap &&
-         svm == o.svm && info == o.info;
+  return method == o.method && features == o.features && classifier_input == o.classifier_input &&
+         channels == o.channels && feature_names == o.feature_names && normalizer == o.normalizer &&
+         same_tbm(tbm, o.tbm) && same_dbm(dbm, o.dbm) && merge_gap == o.merge_gap && svm == o.svm && info == o.info;
 }
 
 std::string serializeArtifact(const ModelArtifact& a) {

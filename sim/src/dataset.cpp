@@ -803,7 +803,8 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
         const double phi = rl.uniform(-kPi, kPi), up = std::round(rl.uniform(0.10, 0.22) * 1000) / 1000;
         const double turn = rl.uniform(0.0, 1.0) < 0.5 ? -1.0 : 1.0;
         const double q1 = traj.at(i.start_s + i.rise_s).q[0];
-        i.point_m = {std::round(0.07 * std::cos(phi) * 10000) / 10000, std::round(0.07 * std::sin(phi) * 10000) / 10000, up};
+        i.point_m = {std::round(0.07 * std::cos(phi) * 10000) / 10000, std::round(0.07 * std::sin(phi) * 10000) / 10000,
+                     up};
         const double psi = phi + q1 + turn * kPi / 2;  // world azimuth of the tangential force
         i.direction = {std::cos(psi), std::sin(psi), 0.0};
       }

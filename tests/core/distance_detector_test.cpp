@@ -400,7 +400,8 @@ TEST(Deviation, RecordingIsAlignedAsTheDistanceAndHoldsTheReferencesLastFrame) {
   ASSERT_EQ(d.frames.size(), 6U);
   for (std::size_t i = 0; i < 6; ++i) {
     const Frame& ref = y.frames[std::min<std::size_t>(i, 3)];  // held past the reference's end
-    for (std::size_t j = 0; j < kJointCount; ++j) EXPECT_EQ(d.frames[i].tau_ext[j], x.frames[i].tau_ext[j] - ref.tau_ext[j]);
+    for (std::size_t j = 0; j < kJointCount; ++j)
+      EXPECT_EQ(d.frames[i].tau_ext[j], x.frames[i].tau_ext[j] - ref.tau_ext[j]);
     for (std::size_t k = 0; k < kWrenchDim; ++k) EXPECT_EQ(d.frames[i].w[k], x.frames[i].w[k] - ref.w[k]);
     EXPECT_EQ(d.frames[i].q, x.frames[i].q);
   }

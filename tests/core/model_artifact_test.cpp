@@ -191,7 +191,8 @@ TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
 }
 
 TEST(ClassifierInput, NamesRoundTrip) {
-  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation}) EXPECT_EQ(parseClassifierInput(toString(c)), c);
+  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation})
+    EXPECT_EQ(parseClassifierInput(toString(c)), c);
   EXPECT_FALSE(parseClassifierInput("Deviation").has_value());
   EXPECT_FALSE(parseClassifierInput("").has_value());
 }

@@ -453,10 +453,10 @@ TEST(DatasetCli, ScenariosWritesThePlanAsJsonThatRunsToTheSameRecording) {
   // `cep-sim run` of a written scenario records what the dataset records for it, byte for byte.
   const Scenario& last = plan.back();
   const fs::path out = dir / "run.csv";
-  ASSERT_EQ(std::system((bin + " run " + (dir / (last.name + ".json")).string() + " --out " + out.string() +
-                         " > /dev/null")
-                            .c_str()),
-            0);
+  ASSERT_EQ(
+      std::system(
+          (bin + " run " + (dir / (last.name + ".json")).string() + " --out " + out.string() + " > /dev/null").c_str()),
+      0);
   std::ostringstream direct;
   writeRecordingCsv(runScenario(last), direct);
   EXPECT_EQ(readFile(out), direct.str());

@@ -206,8 +206,8 @@ TEST(TwinHandPush, BaseLinkFeelsOnlyTheTangentialForceThroughJoint1) {
   Scenario tangential = radial;
   tangential.interactions[0].direction = {0.0, 1.0, 0.0};
   const Recording a = runScenario(radial), b = runScenario(tangential);
-  std::cout << "[figures] base link 30 N: radial delta tau1 " << plateau(a, 0) << " Nm, tangential "
-            << plateau(b, 0) << " Nm (expected r F = 2.1)\n";
+  std::cout << "[figures] base link 30 N: radial delta tau1 " << plateau(a, 0) << " Nm, tangential " << plateau(b, 0)
+            << " Nm (expected r F = 2.1)\n";
   EXPECT_NEAR(plateau(a, 0), 0.0, 0.15);
   EXPECT_NEAR(plateau(b, 0), 0.07 * 30.0, 0.25);
   for (std::size_t j = 1; j < kJointCount; ++j) EXPECT_NEAR(plateau(b, j), 0.0, 0.3) << "joint " << j + 1;

@@ -449,8 +449,8 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
 
 TEST_F(TrainerCliTest, ClassifierInputDeviationIsStoredInTheArtifactAndRefusedForTbm) {
   const fs::path recs = writeCollection("recs");
-  const CliRun t = reg("train --recordings " + recs.string() + " --method hybrid --classifier-input deviation" + kFast +
-                       "--quiet");
+  const CliRun t =
+      reg("train --recordings " + recs.string() + " --method hybrid --classifier-input deviation" + kFast + "--quiet");
   ASSERT_EQ(t.exit_code, 0) << where(t);
   const fs::path artifact = dir_ / "m.cepmodel";
   ASSERT_EQ(reg("export 1 --out " + artifact.string()).exit_code, 0);

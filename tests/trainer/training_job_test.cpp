@@ -74,10 +74,12 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
             std::string::npos);
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
   EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
-  EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})").find("$.classifier_input: expected \"sensors\" or \"deviation\""),
+  EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})")
+                .find("$.classifier_input: expected \"sensors\" or \"deviation\""),
             std::string::npos);
-  EXPECT_NE(message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),
-            std::string::npos);
+  EXPECT_NE(
+      message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),
+      std::string::npos);
   EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
   EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }

@@ -73,11 +73,12 @@ int main(int argc, char** argv) {
                         "DBM none windows from detections at this fraction of the online threshold (0..1]")
           ->capture_default_str();
   std::string classifier_input = "sensors";
-  auto* input_opt =
-      train->add_option("--classifier-input", classifier_input,
-                        "DBM/HYBRID classifier windows from the sensors as measured (SPEC) or their deviation from the reference run")
-          ->check(CLI::IsMember({"sensors", "deviation"}))
-          ->capture_default_str();
+  auto* input_opt = train
+                        ->add_option("--classifier-input", classifier_input,
+                                     "DBM/HYBRID classifier windows from the sensors as measured (SPEC) or their "
+                                     "deviation from the reference run")
+                        ->check(CLI::IsMember({"sensors", "deviation"}))
+                        ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");
   train->add_option("--segments", to.segments, "Reviewed segments CSV (from `segments`, corrected)")->check(CLI::ExistingFile);

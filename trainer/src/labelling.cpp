@@ -79,7 +79,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   if (config.stride == 0) throw InvalidArgument("labelling: stride must be at least 1 sample");
   if (!(config.tbm_k > 0.0)) throw InvalidArgument("labelling: tbm_k must be > 0");
   if (config.classifier_input == ClassifierInput::kDeviation && config.method == DetectionMethod::kTbm) {
-    throw InvalidArgument("labelling: classifier input 'deviation' needs a reference run (method dbm or hybrid, not tbm)");
+    throw InvalidArgument(
+        "labelling: classifier input 'deviation' needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");

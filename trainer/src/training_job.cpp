@@ -298,7 +298,8 @@ void TrainingSpec::validate() const {
     throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
   }
   if (classifier_input == ClassifierInput::kDeviation && method == DetectionMethod::kTbm) {
-    throw InvalidArgument("training spec: classifier_input \"deviation\" needs a reference run (method dbm or hybrid, not tbm)");
+    throw InvalidArgument(
+        "training spec: classifier_input \"deviation\" needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
     throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");

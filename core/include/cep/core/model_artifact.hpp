@@ -40,7 +40,7 @@ std::optional<DetectionMethod> parseDetectionMethod(std::string_view name) noexc
 
 /// What the classifier's window features (SPEC §4) are computed from.
 enum class ClassifierInput : std::uint8_t {
-  kSensors = 0,    ///< the stream's frames as measured (SPEC §4, the thesis)
+  kSensors = 0,  ///< the stream's frames as measured (SPEC §4, the thesis)
   /// DBM and HYBRID only (beyond the thesis): the deviation from the task's reference run at
   /// the same trajectory time, tau_ext and w minus the reference's (p, o, q as measured), the
   /// same alignment as the distance d_t (deviationFrame). The task's own dynamics and contacts,
