@@ -51,6 +51,19 @@ double rms(const std::vector<double>& v) {
   return std::sqrt(s / static_cast<double>(v.size()));
 }
 
+// Mean of sensor channel c (tau_ext 0..6, then w) over the frames with t in [t0, t1).
+double meanChannel(const Recording& r, std::size_t c, double t0, double t1) {
+  double sum = 0.0;
+  int n = 0;
+  for (const Frame& f : r.frames) {
+    if (f.t >= t0 && f.t < t1) {
+      sum += sensorChannel(f, c);
+      ++n;
+    }
+  }
+  return sum / n;
+}
+
 double norm(const Joints& v) {
   double s = 0.0;
   for (double x : v) s += x * x;
@@ -122,18 +135,7 @@ TEST(TwinHandPush, GivesPositiveTauOnThePushedJointsAndControlContactLabels) {
   EXPECT_EQ(r.meta("sample_rate_hz"), "500");
   EXPECT_EQ(r.meta("seed"), "1");
   // Baseline before the push (0.1-0.45 s) and plateau (0.9-1.3 s).
-  auto mean = [&](std::size_t j, double t0, double t1) {
-    double sum = 0.0;
-    int n = 0;
-    for (const Frame& f : r.frames) {
-      if (f.t >= t0 && f.t < t1) {
-        sum += f.tau_ext[j];
-        ++n;
-      }
-    }
-    return sum / n;
-  };
-  const double dtau1 = mean(0, 0.9, 1.3) - mean(0, 0.1, 0.45);
+  const double dtau1 = meanChannel(r, 0, 0.9, 1.3) - meanChannel(r, 0, 0.1, 0.45);
   // Independent check: a +y force F at horizontal distance x from the joint-1 axis gives
   // tau1 = x F. x from the frame's tool tip (the gripper point lies 0.085 m above it).
   const Frame& mid = r.frames[550];
@@ -151,17 +153,7 @@ TEST(TwinHandPush, GivesPositiveTauOnThePushedJointsAndControlContactLabels) {
                                   2 * (x * z - w * y),     2 * (y * z + w * x),     1 - 2 * (x * x + y * y)};
   const Vec3 fs{rot[3] * 20.0, rot[4] * 20.0, rot[5] * 20.0};  // R^T (0, 20, 0)
   const Vec3 ms{-0.035 * fs[1], 0.035 * fs[0], 0.0};
-  auto meanW = [&](std::size_t c, double t0, double t1) {
-    double sum = 0.0;
-    int n = 0;
-    for (const Frame& f : r.frames) {
-      if (f.t >= t0 && f.t < t1) {
-        sum += f.w[c];
-        ++n;
-      }
-    }
-    return sum / n;
-  };
+  auto meanW = [&](std::size_t c, double t0, double t1) { return meanChannel(r, kJointCount + c, t0, t1); };
   for (std::size_t c = 0; c < 3; ++c) {
     EXPECT_NEAR(meanW(c, 0.9, 1.3) - meanW(c, 0.1, 0.45), fs[c], 0.5) << "force axis " << c;
     EXPECT_NEAR(meanW(c + 3, 0.9, 1.3) - meanW(c + 3, 0.1, 0.45), ms[c], 0.05) << "torque axis " << c;
@@ -186,18 +178,7 @@ TEST(TwinHandPush, GivesPositiveTauOnThePushedJointsAndControlContactLabels) {
 // joints, above link1, feel nothing.
 TEST(TwinHandPush, BaseLinkFeelsOnlyTheTangentialForceThroughJoint1) {
   auto plateau = [](const Recording& r, std::size_t j) {
-    auto mean = [&](double t0, double t1) {
-      double sum = 0.0;
-      int n = 0;
-      for (const Frame& f : r.frames) {
-        if (f.t >= t0 && f.t < t1) {
-          sum += f.tau_ext[j];
-          ++n;
-        }
-      }
-      return sum / n;
-    };
-    return mean(0.9, 1.3) - mean(0.1, 0.45);
+    return meanChannel(r, j, 0.9, 1.3) - meanChannel(r, j, 0.1, 0.45);
   };
   Scenario radial = handPush(2.0, 30.0);
   radial.interactions[0].body = "link1";
