@@ -228,7 +228,9 @@ int runInspect(const std::filesystem::path& model, std::ostream& out) {
       << a.features.lag << ", omega_max = " << a.features.omega_max_hz << " Hz, rate = " << a.features.sample_rate_hz
       << " Hz)\n";
   out << "classifier input " << toString(a.classifier_input)
-      << (a.classifier_input == ClassifierInput::kDeviation ? " (tau_ext and w minus the reference run's)" : "")
+      << (a.classifier_input == ClassifierInput::kDeviation      ? " (tau_ext and w minus the reference run's)"
+          : a.classifier_input == ClassifierInput::kTauDeviation ? " (tau_ext minus the reference run's, w as measured)"
+                                                                 : "")
       << '\n';
   std::string cols;
   for (const auto& c : a.channels.columnNames()) cols += (cols.empty() ? "" : ",") + c;

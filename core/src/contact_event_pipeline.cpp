@@ -111,8 +111,9 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
     const std::size_t i = idx <= 0.0 ? 0 : (idx >= static_cast<double>(last) ? last : static_cast<std::size_t>(idx));
     ref = &reference_->frames[i];
   }
-  s.window_ready = a.classifier_input == ClassifierInput::kDeviation ? extractor_.push(deviationFrame(frame, *ref))
-                                                                     : extractor_.push(frame);
+  s.window_ready = a.classifier_input == ClassifierInput::kSensors
+                       ? extractor_.push(frame)
+                       : extractor_.push(deviationFrame(frame, *ref, deviationOf(a.classifier_input)));
   s.classified = false;
   s.probability.fill(0.0);
   s.distance = 0.0;

@@ -220,20 +220,22 @@ std::vector<ContactEvent> DistanceDetector::eventsFromDistances(std::span<const 
   return eventsFromChangepoints(result.changepoints);
 }
 
-Frame deviationFrame(const Frame& execution, const Frame& reference) noexcept {
+Frame deviationFrame(const Frame& execution, const Frame& reference, DeviationOf of) noexcept {
   Frame f = execution;
   for (std::size_t j = 0; j < kJointCount; ++j) f.tau_ext[j] -= reference.tau_ext[j];
-  for (std::size_t d = 0; d < kWrenchDim; ++d) f.w[d] -= reference.w[d];
+  if (of == DeviationOf::kTorqueAndWrench) {
+    for (std::size_t d = 0; d < kWrenchDim; ++d) f.w[d] -= reference.w[d];
+  }
   return f;
 }
 
-Recording deviationRecording(const Recording& execution, const Recording& reference) {
+Recording deviationRecording(const Recording& execution, const Recording& reference, DeviationOf of) {
   Recording out = execution;
   if (out.frames.empty()) return out;
   if (reference.frames.empty()) throw InvalidArgument("deviation: the reference recording has no frames");
   const std::size_t last = reference.frames.size() - 1;
   for (std::size_t i = 0; i < out.frames.size(); ++i)
-    out.frames[i] = deviationFrame(execution.frames[i], reference.frames[std::min(i, last)]);
+    out.frames[i] = deviationFrame(execution.frames[i], reference.frames[std::min(i, last)], of);
   return out;
 }
 

@@ -232,12 +232,14 @@ std::string_view toString(ClassifierInput input) noexcept {
   switch (input) {
     case ClassifierInput::kSensors: return "sensors";
     case ClassifierInput::kDeviation: return "deviation";
+    case ClassifierInput::kTauDeviation:
+      return "tau_deviation";
   }
   return "unknown";
 }
 
 std::optional<ClassifierInput> parseClassifierInput(std::string_view name) noexcept {
-  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation}) {
+  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation, ClassifierInput::kTauDeviation}) {
     if (toString(c) == name) return c;
   }
   return std::nullopt;
@@ -270,9 +272,9 @@ void ModelArtifact::validate() const {
     bad(std::string("method ") + std::string(toString(method)) + (need_dbm ? " needs" : " must not have") +
         " a distance detector");
   }
-  if (classifier_input == ClassifierInput::kDeviation && !need_dbm) {
-    bad("classifier input 'deviation' needs a reference run: method dbm or hybrid, not " +
-        std::string(toString(method)));
+  if (classifier_input != ClassifierInput::kSensors && !need_dbm) {
+    bad("classifier input '" + std::string(toString(classifier_input)) +
+        "' needs a reference run: method dbm or hybrid, not " + std::string(toString(method)));
   }
   if (tbm && !channels.covers(tbm->channels())) bad("threshold detector uses channels the model lacks");
   if (dbm && !channels.covers(dbm->channels())) bad("distance detector uses channels the model lacks");
@@ -408,7 +410,7 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
   if (j.contains("classifier_input")) {
     const std::string input = getString(j, "classifier_input", "", source);
     const auto c = parseClassifierInput(input);
-    if (!c) fail(source, "/classifier_input '" + input + "' is not one of sensors, deviation");
+    if (!c) fail(source, "/classifier_input '" + input + "' is not one of sensors, deviation, tau_deviation");
     a.classifier_input = *c;
   }
   a.channels = channelsFromColumns(getStrings(j, "channels", "", source), source);

@@ -313,32 +313,39 @@ TEST(ContactEventPipeline, DbmFlagsContactsAgainstTheReference) {
 }
 
 TEST(ContactEventPipeline, DeviationInputClassifiesTheExecutionMinusTheReference) {
-  ModelArtifact dev = test::trainedTestArtifact(DetectionMethod::kDbm);
-  dev.classifier_input = ClassifierInput::kDeviation;
-  ModelArtifact sensors = dev;
-  sensors.classifier_input = ClassifierInput::kSensors;
-  const auto ref = std::make_shared<const Recording>(task().free_air);
-  ContactEventPipeline p_dev(std::make_shared<const PipelineModel>(dev), kFullRobot, {}, ref);
-  const Replay a = replay(p_dev, task().control);
-  // Independently: the sensors model fed the deviation frames, against a reference whose
-  // sensor channels are zero (the distance is then the same, term by term).
-  const auto zero_ref = std::make_shared<const Recording>(deviationRecording(task().free_air, task().free_air));
-  ContactEventPipeline p_pre(std::make_shared<const PipelineModel>(sensors), kFullRobot, {}, zero_ref);
-  const Replay b = replay(p_pre, deviationRecording(task().control, task().free_air));
-  ContactEventPipeline p_raw(std::make_shared<const PipelineModel>(sensors), kFullRobot, {}, ref);
-  const Replay c = replay(p_raw, task().control);
-  ASSERT_EQ(a.steps.size(), b.steps.size());
-  std::size_t classified = 0, differs_from_raw = 0;
-  for (std::size_t i = 0; i < a.steps.size(); ++i) {
-    EXPECT_EQ(a.steps[i].distance, b.steps[i].distance) << i;
-    EXPECT_EQ(a.steps[i].detected, b.steps[i].detected) << i;
-    EXPECT_EQ(a.steps[i].probability, b.steps[i].probability) << i;
-    EXPECT_EQ(a.steps[i].verdict, b.steps[i].verdict) << i;
-    classified += a.steps[i].classified ? 1 : 0;
-    differs_from_raw += a.steps[i].probability != c.steps[i].probability ? 1 : 0;
+  for (const ClassifierInput input : {ClassifierInput::kDeviation, ClassifierInput::kTauDeviation}) {
+    SCOPED_TRACE(std::string(toString(input)));
+    ModelArtifact dev = test::trainedTestArtifact(DetectionMethod::kDbm);
+    dev.classifier_input = input;
+    ModelArtifact sensors = dev;
+    sensors.classifier_input = ClassifierInput::kSensors;
+    const auto ref = std::make_shared<const Recording>(task().free_air);
+    ContactEventPipeline p_dev(std::make_shared<const PipelineModel>(dev), kFullRobot, {}, ref);
+    const Replay a = replay(p_dev, task().control);
+    // Independently: the sensors model fed the deviation frames, against a reference whose
+    // deviated channels are zero (the distance is then the same, term by term).
+    const DeviationOf of = deviationOf(input);
+    const auto zero_ref = std::make_shared<const Recording>(deviationRecording(task().free_air, task().free_air, of));
+    ContactEventPipeline p_pre(std::make_shared<const PipelineModel>(sensors), kFullRobot, {}, zero_ref);
+    const Replay b = replay(p_pre, deviationRecording(task().control, task().free_air, of));
+    ContactEventPipeline p_raw(std::make_shared<const PipelineModel>(sensors), kFullRobot, {}, ref);
+    const Replay c = replay(p_raw, task().control);
+    ASSERT_EQ(a.steps.size(), b.steps.size());
+    std::size_t classified = 0, differs_from_raw = 0;
+    for (std::size_t i = 0; i < a.steps.size(); ++i) {
+      EXPECT_EQ(a.steps[i].distance, b.steps[i].distance) << i;
+      EXPECT_EQ(a.steps[i].detected, b.steps[i].detected) << i;
+      // Two compiled copies of one model agree to rounding (SPEC §6: within 1e-9), not
+      // necessarily to the bit (the vectorised kernel's summation follows the memory layout).
+      for (std::size_t k = 0; k < kContactClassCount; ++k)
+        EXPECT_NEAR(a.steps[i].probability[k], b.steps[i].probability[k], 1e-9) << i;
+      EXPECT_EQ(a.steps[i].verdict, b.steps[i].verdict) << i;
+      classified += a.steps[i].classified ? 1 : 0;
+      differs_from_raw += a.steps[i].probability != c.steps[i].probability ? 1 : 0;
+    }
+    EXPECT_GT(classified, 100U);
+    EXPECT_GT(differs_from_raw, classified / 2);  // the input matters: not the sensors' windows
   }
-  EXPECT_GT(classified, 100U);
-  EXPECT_GT(differs_from_raw, classified / 2);  // the input matters: not the sensors' windows
 }
 
 TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {

@@ -382,6 +382,10 @@ TEST(Deviation, FrameSubtractsTheReferencesSensorChannelsOnly) {
   EXPECT_EQ(d.p, x.p);
   EXPECT_EQ(d.o, x.o);
   EXPECT_EQ(d.q, x.q);
+  // Torque only: the wrench as measured.
+  const Frame t = deviationFrame(x, y, DeviationOf::kTorque);
+  EXPECT_EQ(t.tau_ext, d.tau_ext);
+  EXPECT_EQ(t.w, x.w);
   // A frame's deviation from itself is zero in every sensor channel.
   const Frame z = deviationFrame(x, x);
   for (std::size_t c = 0; c < kSensorChannelCount; ++c) EXPECT_EQ(sensorChannel(z, c), 0.0);
@@ -409,6 +413,11 @@ TEST(Deviation, RecordingIsAlignedAsTheDistanceAndHoldsTheReferencesLastFrame) {
   EXPECT_EQ(d.events, x.events);
   EXPECT_EQ(d.contact_force, x.contact_force);
   EXPECT_EQ(d.metadata, x.metadata);
+  const Recording t = deviationRecording(x, y, DeviationOf::kTorque);
+  for (std::size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(t.frames[i].tau_ext, d.frames[i].tau_ext);
+    EXPECT_EQ(t.frames[i].w, x.frames[i].w);
+  }
   EXPECT_THROW(deviationRecording(x, Recording{}), InvalidArgument);
   EXPECT_TRUE(deviationRecording(Recording{}, Recording{}).frames.empty());
 }

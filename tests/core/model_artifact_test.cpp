@@ -163,7 +163,7 @@ TEST(ModelArtifact, ClassifierInputRoundTripsAndDefaultsToSensors) {
   j.erase("classifier_input");
   EXPECT_EQ(parseArtifact(withPayload(j.dump())).classifier_input, ClassifierInput::kSensors);
   expectModelError(editedJson([](json& x) { x["classifier_input"] = "residual"; }),
-                   "/classifier_input 'residual' is not one of sensors, deviation");
+                   "/classifier_input 'residual' is not one of sensors, deviation, tau_deviation");
   expectModelError(editedJson([](json& x) { x["classifier_input"] = 1; }), "/classifier_input is not a string");
 }
 
@@ -177,6 +177,8 @@ TEST(ModelArtifact, DeviationInputNeedsAReferenceRun) {
     EXPECT_NE(std::string(e.what()).find("needs a reference run"), std::string::npos) << e.what();
   }
   expectModelError(editedJson([](json& x) { x["classifier_input"] = "deviation"; }), "needs a reference run");
+  expectModelError(editedJson([](json& x) { x["classifier_input"] = "tau_deviation"; }),
+                   "classifier input 'tau_deviation' needs a reference run");
 }
 
 TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
@@ -191,8 +193,10 @@ TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
 }
 
 TEST(ClassifierInput, NamesRoundTrip) {
-  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation})
+  for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation, ClassifierInput::kTauDeviation})
     EXPECT_EQ(parseClassifierInput(toString(c)), c);
+  EXPECT_EQ(deviationOf(ClassifierInput::kDeviation), DeviationOf::kTorqueAndWrench);
+  EXPECT_EQ(deviationOf(ClassifierInput::kTauDeviation), DeviationOf::kTorque);
   EXPECT_FALSE(parseClassifierInput("Deviation").has_value());
   EXPECT_FALSE(parseClassifierInput("").has_value());
 }

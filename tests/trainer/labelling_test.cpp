@@ -174,36 +174,40 @@ TEST(Labelling, DbmEventsBracketTheContactsAndSkipTaskRecordings) {
   for (int y : l.set.y) EXPECT_NE(y, toId(ContactClass::kTaskContact));
 }
 
-// Deviation input: the same windows and labels as from the sensors, each row the features of
+// Deviation inputs: the same windows and labels as from the sensors, each row the features of
 // the recording minus its reference (computed here independently, by extractFeatures over
-// deviationRecording). TBM has no reference and refuses it.
+// deviationRecording). TBM has no reference and refuses them.
 TEST(Labelling, DbmDeviationInputTakesTheWindowsOfTheRecordingMinusItsReference) {
   Fixture f(DetectionMethod::kDbm);
   const Labelling sensors = labelRecordings(f.inputs, f.config);
-  f.config.classifier_input = ClassifierInput::kDeviation;
-  const Labelling dev = labelRecordings(f.inputs, f.config);
-  ASSERT_GT(dev.set.size(), 50U);
-  EXPECT_EQ(dev.set.y, sensors.set.y);
-  EXPECT_EQ(dev.set.group, sensors.set.group);
-  EXPECT_EQ(dev.set.sample, sensors.set.sample);
-  std::size_t differ = 0;
-  FeatureConfig fc = f.config.features;
-  for (std::size_t g = 0; g < f.inputs.size(); ++g) {
-    const LabellingInput& in = f.inputs[g];
-    if (in.reference == nullptr) continue;
-    const FeatureMatrix x = extractFeatures(deviationRecording(*in.recording, *in.reference), fc, f.config.channels);
-    for (std::size_t row = 0; row < dev.set.size(); ++row) {
-      if (dev.set.group[row] != g) continue;
-      const std::size_t r = dev.set.sample[row] - (fc.window - 1);
-      for (std::size_t c = 0; c < x.cols(); ++c) {
-        ASSERT_EQ(dev.set.x(row, c), x(r, c)) << in.name << " row " << row << " feature " << c;
-        differ += dev.set.x(row, c) != sensors.set.x(row, c) ? 1 : 0;
+  for (const ClassifierInput input : {ClassifierInput::kDeviation, ClassifierInput::kTauDeviation}) {
+    SCOPED_TRACE(std::string(toString(input)));
+    f.config.classifier_input = input;
+    const Labelling dev = labelRecordings(f.inputs, f.config);
+    ASSERT_GT(dev.set.size(), 50U);
+    EXPECT_EQ(dev.set.y, sensors.set.y);
+    EXPECT_EQ(dev.set.group, sensors.set.group);
+    EXPECT_EQ(dev.set.sample, sensors.set.sample);
+    std::size_t differ = 0;
+    const FeatureConfig fc = f.config.features;
+    for (std::size_t g = 0; g < f.inputs.size(); ++g) {
+      const LabellingInput& in = f.inputs[g];
+      if (in.reference == nullptr) continue;
+      const FeatureMatrix x =
+          extractFeatures(deviationRecording(*in.recording, *in.reference, deviationOf(input)), fc, f.config.channels);
+      for (std::size_t row = 0; row < dev.set.size(); ++row) {
+        if (dev.set.group[row] != g) continue;
+        const std::size_t r = dev.set.sample[row] - (fc.window - 1);
+        for (std::size_t c = 0; c < x.cols(); ++c) {
+          ASSERT_EQ(dev.set.x(row, c), x(r, c)) << in.name << " row " << row << " feature " << c;
+          differ += dev.set.x(row, c) != sensors.set.x(row, c) ? 1 : 0;
+        }
       }
     }
+    EXPECT_GT(differ, dev.set.size());  // not the sensors' features
   }
-  EXPECT_GT(differ, dev.set.size());  // not the sensors' features
   Fixture t(DetectionMethod::kTbm);
-  t.config.classifier_input = ClassifierInput::kDeviation;
+  t.config.classifier_input = ClassifierInput::kTauDeviation;
   EXPECT_THROW(labelRecordings(t.inputs, t.config), InvalidArgument);
 }
 

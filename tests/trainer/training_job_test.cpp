@@ -75,7 +75,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
   EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
   EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})")
-                .find("$.classifier_input: expected \"sensors\" or \"deviation\""),
+                .find("$.classifier_input: expected \"sensors\", \"deviation\" or \"tau_deviation\""),
             std::string::npos);
   EXPECT_NE(
       message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),

@@ -75,9 +75,9 @@ int main(int argc, char** argv) {
   std::string classifier_input = "sensors";
   auto* input_opt = train
                         ->add_option("--classifier-input", classifier_input,
-                                     "DBM/HYBRID classifier windows from the sensors as measured (SPEC) or their "
-                                     "deviation from the reference run")
-                        ->check(CLI::IsMember({"sensors", "deviation"}))
+                                     "DBM/HYBRID classifier windows from the sensors as measured (SPEC), their "
+                                     "deviation from the reference run, or that of tau_ext only")
+                        ->check(CLI::IsMember({"sensors", "deviation", "tau_deviation"}))
                         ->capture_default_str();
   auto* margin_opt = train->add_option("--auto-activate-margin", margin,
                                        "Activate if grouped-CV mean recall beats the active model by this (0..1)");

@@ -78,9 +78,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   }
   if (config.stride == 0) throw InvalidArgument("labelling: stride must be at least 1 sample");
   if (!(config.tbm_k > 0.0)) throw InvalidArgument("labelling: tbm_k must be > 0");
-  if (config.classifier_input == ClassifierInput::kDeviation && config.method == DetectionMethod::kTbm) {
-    throw InvalidArgument(
-        "labelling: classifier input 'deviation' needs a reference run (method dbm or hybrid, not tbm)");
+  if (config.classifier_input != ClassifierInput::kSensors && config.method == DetectionMethod::kTbm) {
+    throw InvalidArgument("labelling: classifier input '" + std::string(toString(config.classifier_input)) +
+                          "' needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
@@ -162,7 +162,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
                                config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used));
   }
 
-  const bool deviation = dbm && config.classifier_input == ClassifierInput::kDeviation;
+  const bool deviation = dbm && config.classifier_input != ClassifierInput::kSensors;
+  const DeviationOf deviation_of = deviationOf(config.classifier_input);
   // Windows, recording by recording (in parallel), merged in input order.
   std::vector<TrainingSet> parts(inputs.size());
   std::size_t done = 0;
@@ -195,7 +196,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       lr.note = "skipped: the reference run of its task (not a labelled example)";
     } else if (!reviewed.empty()) {
       // The person's labels replace detector and ground truth: label a copy without ground truth.
-      Recording unlabelled = deviation && in.reference != nullptr ? deviationRecording(r, *in.reference) : r;
+      Recording unlabelled =
+          deviation && in.reference != nullptr ? deviationRecording(r, *in.reference, deviation_of) : r;
       unlabelled.labels.clear();
       unlabelled.events.clear();
       FeatureConfig fc = config.features;
@@ -223,9 +225,10 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       FeatureConfig fc = config.features;
       fc.sample_rate_hz = r.sampleRateHz();
       // Free-air runs and contact recordings alike: against their reference when asked.
-      const FeatureMatrix x = deviation && in.reference != nullptr
-                                  ? extractFeatures(deviationRecording(r, *in.reference), fc, config.channels)
-                                  : extractFeatures(r, fc, config.channels);
+      const FeatureMatrix x =
+          deviation && in.reference != nullptr
+              ? extractFeatures(deviationRecording(r, *in.reference, deviation_of), fc, config.channels)
+              : extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,

@@ -297,9 +297,9 @@ void TrainingSpec::validate() const {
   if (!(dbm_threshold_factor > 0.0 && dbm_threshold_factor <= 10.0)) {
     throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
   }
-  if (classifier_input == ClassifierInput::kDeviation && method == DetectionMethod::kTbm) {
-    throw InvalidArgument(
-        "training spec: classifier_input \"deviation\" needs a reference run (method dbm or hybrid, not tbm)");
+  if (classifier_input != ClassifierInput::kSensors && method == DetectionMethod::kTbm) {
+    throw InvalidArgument("training spec: classifier_input \"" + std::string(toString(classifier_input)) +
+                          "\" needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
     throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");
@@ -359,7 +359,7 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.train_unlabelled_contact = v.get<bool>();
     } else if (key == "classifier_input") {
       const auto c = v.is_string() ? parseClassifierInput(v.get<std::string>()) : std::nullopt;
-      if (!c) specError(path, "expected \"sensors\" or \"deviation\"");
+      if (!c) specError(path, "expected \"sensors\", \"deviation\" or \"tau_deviation\"");
       s.classifier_input = *c;
     } else if (key == "contact_horizon_s") {
       s.contact_horizon_s = getNumber(v, path);

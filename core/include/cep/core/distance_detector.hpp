@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <string_view>
 #include <vector>
@@ -89,14 +90,22 @@ class DistanceDetector {
   std::array<bool, kDistanceDimCount> present_{};      // dimension k is compared
 };
 
+/// Which sensor channels a deviation frame takes relative to the reference.
+enum class DeviationOf : std::uint8_t {
+  kTorqueAndWrench = 0,  ///< tau_ext and w minus the reference's
+  kTorque = 1,           ///< tau_ext minus the reference's, w as measured
+};
+
 /// The deviation of an execution frame from the reference frame at the same trajectory time
-/// (the classifier input ClassifierInput::kDeviation): tau_ext and w minus the reference's;
-/// t, p, o and q as measured. Pure.
-Frame deviationFrame(const Frame& execution, const Frame& reference) noexcept;
+/// (the classifier inputs `deviation` and `tau_deviation`, ClassifierInput): tau_ext (and w,
+/// unless `of` is kTorque) minus the reference's; t, p, o, q as measured. Pure.
+Frame deviationFrame(const Frame& execution, const Frame& reference,
+                     DeviationOf of = DeviationOf::kTorqueAndWrench) noexcept;
 
 /// deviationFrame of every frame of `execution`, aligned as DistanceDetector::distances()
 /// (sample i against reference sample min(i, last)); metadata, labels, events and contact
 /// force are kept. Throws InvalidArgument if the execution has frames and the reference none.
-Recording deviationRecording(const Recording& execution, const Recording& reference);
+Recording deviationRecording(const Recording& execution, const Recording& reference,
+                             DeviationOf of = DeviationOf::kTorqueAndWrench);
 
 }  // namespace cep

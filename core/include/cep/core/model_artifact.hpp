@@ -46,12 +46,18 @@ enum class ClassifierInput : std::uint8_t {
   /// same alignment as the distance d_t (deviationFrame). The task's own dynamics and contacts,
   /// which the reference run contains, cancel; what is left is the interaction.
   kDeviation = 1,
+  /// As kDeviation for tau_ext only; the wrist wrench as measured (DBM and HYBRID only).
+  kTauDeviation = 2,
 };
 
-/// "sensors", "deviation".
+/// "sensors", "deviation", "tau_deviation".
 std::string_view toString(ClassifierInput input) noexcept;
-/// Parses "sensors", "deviation" (case-sensitive); nullopt otherwise.
+/// Parses "sensors", "deviation", "tau_deviation" (case-sensitive); nullopt otherwise.
 std::optional<ClassifierInput> parseClassifierInput(std::string_view name) noexcept;
+/// The deviation frame of a classifier input other than kSensors (kTauDeviation: kTorque).
+constexpr DeviationOf deviationOf(ClassifierInput input) noexcept {
+  return input == ClassifierInput::kTauDeviation ? DeviationOf::kTorque : DeviationOf::kTorqueAndWrench;
+}
 
 /// A trained model as a value. The SVM's integer labels are contact class ids (SPEC §1).
 struct ModelArtifact {
@@ -60,7 +66,8 @@ struct ModelArtifact {
 
   DetectionMethod method = DetectionMethod::kTbm;
   FeatureConfig features;                      ///< N, kappa, omega_max, sample rate
-  /// What the window features are computed from; kDeviation needs a DBM or HYBRID method.
+  /// What the window features are computed from; kDeviation and kTauDeviation need a DBM or
+  /// HYBRID method.
   /// JSON `classifier_input`, absent in artifacts written before it existed (= kSensors).
   ClassifierInput classifier_input = ClassifierInput::kSensors;
   ChannelSet channels;                         ///< channels the model needs from a stream
