@@ -232,8 +232,7 @@ std::string_view toString(ClassifierInput input) noexcept {
   switch (input) {
     case ClassifierInput::kSensors: return "sensors";
     case ClassifierInput::kDeviation: return "deviation";
-    case ClassifierInput::kTauDeviation:
-      return "tau_deviation";
+    case ClassifierInput::kTauDeviation: return "tau_deviation";
   }
   return "unknown";
 }
