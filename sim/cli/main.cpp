@@ -50,12 +50,17 @@ int plotCommand(const std::string& recording_path, const std::string& out, doubl
   return 0;
 }
 
+// The dataset kind named on the command line (CLI11 has already checked it is paper or painting).
+cep::sim::DatasetKind datasetKindOf(const std::string& which) {
+  return which == "paper" ? cep::sim::DatasetKind::kPaper : cep::sim::DatasetKind::kPainting;
+}
+
 // `cep-sim dataset`: generates the paper or painting dataset into a directory.
 int datasetCommand(const std::string& which, const std::string& out, std::uint64_t seed, unsigned threads) {
   cep::sim::DatasetOptions options;
   options.seed = seed;
   options.threads = threads;
-  const auto kind = which == "paper" ? cep::sim::DatasetKind::kPaper : cep::sim::DatasetKind::kPainting;
+  const cep::sim::DatasetKind kind = datasetKindOf(which);
   const auto start = std::chrono::steady_clock::now();
   const cep::sim::DatasetManifest m = cep::sim::buildDataset(kind, out, options, std::cout);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -69,7 +74,7 @@ int datasetCommand(const std::string& which, const std::string& out, std::uint64
 int scenariosCommand(const std::string& which, const std::string& out, std::uint64_t seed) {
   cep::sim::DatasetOptions options;
   options.seed = seed;
-  const auto kind = which == "paper" ? cep::sim::DatasetKind::kPaper : cep::sim::DatasetKind::kPainting;
+  const cep::sim::DatasetKind kind = datasetKindOf(which);
   const std::vector<cep::sim::Scenario> scenarios = cep::sim::datasetScenarios(kind, options);
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
