@@ -673,23 +673,29 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     const double yaw = rng.uniform(-2.5, 2.5);  // the stylus' orientation about its axis
     b.pos_m = {spots[k][0] + rng.uniform(-0.02, 0.02), spots[k][1] + rng.uniform(-0.02, 0.02), h};
     p.s.boxes.push_back(b);
-    // Push away from the base or sideways, 8-12 cm past the first touch.
-    const double ang = std::atan2(b.pos_m[1], b.pos_m[0]) + rng.uniform(-0.5, 0.5);
+    // The push direction: the middle box away from the base (within 29 degrees), a side box
+    // anywhere from away from the base to sideways (86 degrees), outwards so that it never meets
+    // another box or the tool's next landing spot. A sideways push loads the vertical base joint
+    // as a hand does.
+    const double radial = std::atan2(b.pos_m[1], b.pos_m[0]), u = rng.uniform(-0.5, 0.5);
+    const double ang = k == 1 ? radial + u : radial + (b.pos_m[1] > 0 ? 1.5 : -1.5) * (u + 0.5);
     const double dx = std::cos(ang), dy = std::sin(ang);
-    const double back = h + 0.07, push = rng.uniform(0.07, 0.1);
-    const double sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
-    const double reach = 0.04 + push;
+    // The tool lands 7 cm before the box's face across the push direction (h (|dx| + |dy|) from
+    // the centre), so that the tilted tool and gripper clear every edge of the box on the way down.
+    const double extent = h * (std::abs(dx) + std::abs(dy)), push = rng.uniform(0.07, 0.1);
+    const double back = extent + 0.07, sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
+    const double reach = back - h + push - 0.03;  // the tool ends 4-9 cm past the box's face
     const double tilt = taskTilt(tilts, std::min(std::hypot(sx, sy), std::hypot(sx + dx * reach, sy + dy * reach)));
     path.to(toolDown(sx, sy, 2 * h + 0.06, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 1.0);
     path.to(toolDown(sx, sy, 0.015, yaw, kStylusLen, tilt), 0.8);
     const double t0 = path.now();
     const double seg = k % 2 == 0 ? rng.uniform(0.25, 0.4) : 0.6;  // faster pushes along the same path
     for (int s = 1; s <= 3; ++s) {
-      const double f = (0.04 + push) * s / 3;
+      const double f = reach * s / 3;
       path.to(toolDown(sx + dx * f, sy + dy * f, 0.015, yaw, kStylusLen, tilt), seg);
     }
     path.hold(0.2);
-    const double f = 0.04 + push;
+    const double f = reach;
     path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw, kStylusLen, tilt), 0.5);
     path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw, kStylusLen, tilt), 0.8);
     p.contacts.emplace_back(t0, path.now());

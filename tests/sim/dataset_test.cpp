@@ -256,6 +256,47 @@ TEST(DatasetPlan, BaseLinkHandsPushTangentiallyOnTheSurface) {
   EXPECT_GE(seen, 3U);
 }
 
+// Box pushes, run in the twin: each touches only its box (three events of a light push, no
+// landing on a box that an earlier push moved), and side boxes are pushed sideways too, which
+// loads the vertical base joint as a hand's push does. Before session 7 every push was within
+// 29 degrees of away from the base, and the tool landed 11 cm from the box's centre whatever the
+// direction, so a diagonal landing could clip the box's edge: seed 3's push_01 recorded a fourth,
+// 86 N event.
+TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
+  std::size_t sideways = 0, events = 0;
+  for (std::uint64_t seed : {3ULL, 19ULL}) {
+    DatasetOptions o;
+    o.seed = seed;
+    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
+      if (r.group != "task_contact/push" || r.role == "reference") continue;
+      const Recording rec = runScenario(r.scenario);
+      std::set<int> ids(rec.events.begin(), rec.events.end());
+      ids.erase(0);
+      EXPECT_EQ(ids.size(), r.contacts) << r.scenario.name << " seed " << seed;
+      for (int id : ids) {
+        ++events;
+        double peak = 0.0;
+        std::size_t first = rec.frames.size(), last = 0;
+        for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+          if (rec.events[i] != id) continue;
+          peak = std::max(peak, rec.contact_force[i]);
+          first = std::min(first, i);
+          last = i;
+        }
+        EXPECT_LT(peak, 30.0) << r.scenario.name << " seed " << seed << " event " << id;
+        // The tool's way during the event against the direction away from the base.
+        const auto& a = rec.frames[first].p;
+        const auto& b = rec.frames[last].p;
+        const double moved = std::atan2(b[1] - a[1], b[0] - a[0]), radial = std::atan2(a[1], a[0]);
+        const double off = std::remainder(moved - radial, 2.0 * std::numbers::pi);
+        if (std::abs(off) > 0.7) ++sideways;
+      }
+    }
+  }
+  EXPECT_EQ(events, 12U);
+  EXPECT_GE(sideways, 2U);
+}
+
 TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
     const std::vector<DatasetRecording> plan = datasetPlan(kind, {});
