@@ -866,15 +866,18 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
                     : slideTask(rng, "mixed_02", mix(seed + 331), 3, false);
     p.s.kind = "mixed";
     p.group = "mixed";
-    // During the second contact: a downward or sideways hand force on the tool or gripper.
+    // During the second contact: a downward or sideways hand force on the tool or gripper, from
+    // 0.1 s after the tool has reached its depth (1.1 s after the descent began 0.2 s into the
+    // contact's interval: the touch itself comes 0.3-0.6 s into the descent) until the lift, so
+    // that the contact begins as the task's and the person joins it.
     const Interval& c = p.contacts[1];
     Interaction during;
     during.type = k == 0 ? InteractionType::kPush : InteractionType::kPull;
     during.body = k == 0 ? "tool" : "gripper";
     during.point_m = {0, 0, k == 0 ? 0.1 : 0.035};
     during.direction = k == 0 ? Vec3{0.0, 0.0, -1.0} : Vec3{-0.6, 0.8, 0.0};
-    during.start_s = std::round((c.first + 0.5) * 100) / 100;
-    during.duration_s = std::round((c.second - c.first - 1.1) * 100) / 100;
+    during.start_s = std::round((c.first + 1.3) * 100) / 100;
+    during.duration_s = std::round((c.second - c.first - 1.9) * 100) / 100;
     during.rise_s = std::min(0.25, during.duration_s / 2);
     during.peak_n = rng.uniform(10.0, 20.0);
     p.s.interactions.push_back(during);

@@ -297,6 +297,38 @@ TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
   EXPECT_GE(sideways, 2U);
 }
 
+// A mixed recording's hand joins a task contact that is under way: the event begins as the
+// task's, with at least 0.5 s of task_contact before the hand's control_contact, so the verdict
+// at onset + 300 ms is about the task. Before session 7 the hand came at the touch (mixed_02)
+// or before it (mixed_01), so the "task" event was a person's from its start.
+TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
+  std::size_t joined = 0;
+  for (std::uint64_t seed : {19ULL, 7ULL}) {
+    DatasetOptions o;
+    o.seed = seed;
+    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
+      if (r.group != "mixed" || r.role == "reference") continue;
+      const Recording rec = runScenario(r.scenario);
+      // Per event: time of its first sample, and of its first control_contact sample.
+      std::map<int, std::pair<double, double>> first;
+      for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+        const int id = rec.events[i];
+        if (id == 0) continue;
+        auto it = first.try_emplace(id, rec.frames[i].t, -1.0).first;
+        if (rec.labels[i] == ContactClass::kControlContact && it->second.second < 0.0)
+          it->second.second = rec.frames[i].t;
+      }
+      for (const auto& [id, times] : first) {
+        const auto [start, control] = times;
+        if (control <= start) continue;  // no hand, or a hand from the start (the free-air push)
+        ++joined;
+        EXPECT_GE(control - start, 0.5) << r.scenario.name << " seed " << seed << " event " << id;
+      }
+    }
+  }
+  EXPECT_EQ(joined, 4U);  // two mixed recordings per seed, one joined contact each
+}
+
 TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
     const std::vector<DatasetRecording> plan = datasetPlan(kind, {});
