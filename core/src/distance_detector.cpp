@@ -135,6 +135,51 @@ std::array<double, kDistanceDimCount> DistanceDetector::fitScales(std::span<cons
   return scales;
 }
 
+std::array<double, kDistanceDimCount> DistanceDetector::fitRepeatabilityScales(
+    std::span<const RunPair> runs, const ChannelSet& channels, const std::array<double, kDistanceDimCount>& base) {
+  if (runs.empty()) throw InvalidArgument("distance detector: no execution/reference pairs to fit the scales");
+  constexpr std::size_t kTau0 = 7, kSensorDims = kJointCount + kWrenchDim;  // tau1..tau7, fx..mz
+  std::array<std::vector<double>, kSensorDims> dev;
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    const RunPair& run = runs[r];
+    if (run.execution == nullptr || run.reference == nullptr) {
+      throw InvalidArgument("distance detector: pair " + std::to_string(r) + " lacks its execution or reference");
+    }
+    for (const Recording* rec : {run.execution, run.reference}) {
+      if (!rec->channels.covers(channels)) {
+        throw InvalidArgument("distance detector: pair " + std::to_string(r) + " lacks channel(s) " +
+                              rec->channels.missing(channels));
+      }
+    }
+    if (run.execution->frames.empty()) continue;
+    const Recording e = deviationRecording(*run.execution, *run.reference, DeviationOf::kTorqueAndWrench);
+    for (const Frame& f : e.frames) {
+      for (std::size_t c = 0; c < kSensorDims; ++c) dev[c].push_back(sensorChannel(f, c));
+    }
+  }
+  if (dev[0].empty()) throw InvalidArgument("distance detector: the execution/reference pairs have no frames");
+  auto median = [](std::vector<double>& v) {
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    return *mid;
+  };
+  std::array<double, kDistanceDimCount> scales = base;
+  for (std::size_t c = 0; c < kSensorDims; ++c) {
+    const std::size_t k = kTau0 + c;
+    if (!dimPresent(channels, k)) continue;
+    std::vector<double>& v = dev[c];
+    const double centre = median(v);
+    for (double& x : v) x = std::abs(x - centre);
+    const double s = 1.4826 * median(v);
+    if (!std::isfinite(s)) {
+      throw InvalidArgument("distance detector: deviations of " + std::string(kDistanceDimNames[k]) +
+                            " are not finite");
+    }
+    scales[k] = std::max(kScaleFloor, s);
+  }
+  return scales;
+}
+
 double DistanceDetector::distance(const Frame& x, const Frame& reference) const noexcept {
   const double o_sign = quatDot(x.o, reference.o) < 0.0 ? -1.0 : 1.0;
   const auto a = gather(x, 1.0);

@@ -199,6 +199,74 @@ TEST(DistanceDetector, FitScalesRejectsBadInput) {
   EXPECT_THROW(DistanceDetector::fitScales(std::vector<Recording>{no_q}, ChannelSet{}), InvalidArgument);
 }
 
+// Repeatability scales: 1.4826 times the median absolute deviation of execution − reference at
+// the same trajectory time, over every frame of every pair (the two "contact" frames of 100 do
+// not move it); p, o, q and absent dimensions keep the base scales. Checked against a sort.
+TEST(DistanceDetector, FitRepeatabilityScalesAreTheMadOfTheDeviationFromTheReference) {
+  ChannelSet set = ChannelSet::all();
+  set.tau.reset(6);  // tau7 absent: keeps its base scale
+  auto run = [&](const std::vector<double>& tau1, const std::vector<double>& fz) {
+    Recording r;
+    r.channels = ChannelSet::all();
+    for (std::size_t i = 0; i < tau1.size(); ++i) {
+      Frame f;
+      f.t = 0.002 * static_cast<double>(i + 1);
+      f.tau_ext[0] = tau1[i];
+      f.w[2] = fz[i];
+      f.q[1] = 0.1 * static_cast<double>(i);
+      r.frames.push_back(f);
+    }
+    return r;
+  };
+  // Pair A: 5 frames against a 5-frame reference; pair B: 2 frames against a 1-frame reference
+  // (its last frame is held). Deviations of tau1: A {-2, -1, 0, 1, 2}, B {100, 100}; of fz:
+  // A {0.5, 0.5, 0.5, 0.5, 0.5}, B {0.5, 4.5}.
+  const Recording a_exec = run({1, 3, 5, 7, 9}, {1, 1, 1, 1, 1});
+  const Recording a_ref = run({3, 4, 5, 6, 7}, {0.5, 0.5, 0.5, 0.5, 0.5});
+  const Recording b_exec = run({100, 100}, {0.5, 4.5});
+  const Recording b_ref = run({0}, {0});
+  const std::vector<DistanceDetector::RunPair> runs = {{&a_exec, &a_ref}, {&b_exec, &b_ref}};
+  Scales base{};
+  base.fill(0.25);
+  const Scales s = DistanceDetector::fitRepeatabilityScales(runs, set, base);
+  auto mad = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const double med = v[v.size() / 2];
+    for (double& x : v) x = std::abs(x - med);
+    std::sort(v.begin(), v.end());
+    return 1.4826 * v[v.size() / 2];
+  };
+  EXPECT_NEAR(s[7], mad({-2, -1, 0, 1, 2, 100, 100}), 1e-12);  // tau1: median 1, MAD 2
+  EXPECT_NEAR(s[7], 1.4826 * 2.0, 1e-12);
+  EXPECT_EQ(s[8], 1e-6);   // tau2: the deviation is 0 everywhere, floored
+  EXPECT_EQ(s[13], 0.25);  // tau7 absent: the base scale
+  EXPECT_EQ(s[16], 1e-6);  // fz: six of seven deviations are 0.5, MAD 0
+  for (std::size_t k : {0, 1, 2, 3, 6, 20, 21, 26}) EXPECT_EQ(s[k], 0.25) << kDistanceDimNames[k];  // p, o, q
+}
+
+TEST(DistanceDetector, FitRepeatabilityScalesRejectsBadInput) {
+  const Scales base =
+      DistanceDetector::fitScales(std::vector<Recording>{test::syntheticRecording(1.0, 500.0, 3)}, ChannelSet::all());
+  EXPECT_THROW(DistanceDetector::fitRepeatabilityScales({}, ChannelSet::all(), base), InvalidArgument);
+  const Recording r = test::syntheticRecording(0.2, 500.0, 4);
+  const std::vector<DistanceDetector::RunPair> null_ref = {{&r, nullptr}};
+  EXPECT_THROW(DistanceDetector::fitRepeatabilityScales(null_ref, ChannelSet::all(), base), InvalidArgument);
+  Recording empty;
+  empty.channels = ChannelSet::all();
+  const std::vector<DistanceDetector::RunPair> no_frames = {{&empty, &r}};
+  EXPECT_THROW(DistanceDetector::fitRepeatabilityScales(no_frames, ChannelSet::all(), base), InvalidArgument);
+  Recording no_w = r;
+  no_w.channels.wrench.reset();
+  const std::vector<DistanceDetector::RunPair> missing = {{&r, &r}, {&r, &no_w}};
+  try {
+    DistanceDetector::fitRepeatabilityScales(missing, ChannelSet::all(), base);
+    FAIL() << "missing wrench accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("pair 1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("fx"), std::string::npos) << e.what();
+  }
+}
+
 TEST(DistanceDetector, RejectsInvalidParameters) {
   EXPECT_THROW(DistanceDetector(ChannelSet{}, onesScales(), 1.0), InvalidArgument);
   EXPECT_THROW(DistanceDetector(ChannelSet::all(), onesScales(), -1.0), InvalidArgument);

@@ -305,6 +305,30 @@ TEST(Labelling, DbmThresholdFactorScalesTheOnlineThreshold) {
   }
 }
 
+// With repeatability scales the DBM's tau_ext and w scales are those of every contact
+// recording against its reference; p, o, q keep the free-air spread. TBM refuses the option.
+TEST(Labelling, DbmRepeatabilityScalesComeFromTheContactRecordingsAgainstTheirReferences) {
+  Fixture f(DetectionMethod::kDbm);
+  const Labelling spread = labelRecordings(f.inputs, f.config);
+  f.config.dbm_repeatability_scales = true;
+  const Labelling rep = labelRecordings(f.inputs, f.config);
+  ASSERT_TRUE(spread.dbm && rep.dbm);
+  std::vector<DistanceDetector::RunPair> runs;
+  for (const auto& in : f.inputs) {
+    const auto kind = in.recording->meta("kind");
+    if (kind && *kind != "free_air" && *kind != "task_contact" && in.reference != nullptr)
+      runs.push_back({in.recording, in.reference});
+  }
+  ASSERT_FALSE(runs.empty());
+  const auto expected = DistanceDetector::fitRepeatabilityScales(runs, f.config.channels, spread.dbm->scales());
+  EXPECT_EQ(rep.dbm->scales(), expected);
+  EXPECT_NE(rep.dbm->scales(), spread.dbm->scales());
+  for (std::size_t k = 0; k < 7; ++k) EXPECT_EQ(rep.dbm->scales()[k], spread.dbm->scales()[k]) << kDistanceDimNames[k];
+  Fixture tbm(DetectionMethod::kTbm);
+  tbm.config.dbm_repeatability_scales = true;
+  EXPECT_THROW(labelRecordings(tbm.inputs, tbm.config), InvalidArgument);
+}
+
 TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
   {
     Fixture f(DetectionMethod::kTbm);

@@ -548,7 +548,8 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   spit(spec, R"({"method": "tbm", "window": 40, "kappa": 5, "stride": 6, "folds": 4, "log2_c": [1, 5],
                  "log2_gamma": [-7, -3], "seed": 77, "threads": 2, "split": "train"})");
   const CliRun r = reg("train --recordings " + recs.string() + " --spec " + spec.string() +
-                       " --folds 3 --split all --dbm-threshold-factor 0.5 --dbm-none-factor 1 --quiet");
+                       " --folds 3 --split all --dbm-threshold-factor 0.5 --dbm-none-factor 1"
+                       " --dbm-repeatability-scales false --quiet");
   ASSERT_EQ(r.exit_code, 0) << where(r);
   EXPECT_NE(r.out.find("3-fold CV"), std::string::npos) << r.out;
 
@@ -564,6 +565,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   EXPECT_EQ(s["method"], "tbm");
   EXPECT_EQ(s["dbm_threshold_factor"], 0.5);
   EXPECT_EQ(s["dbm_none_factor"], 1.0);
+  EXPECT_EQ(s["dbm_repeatability_scales"], false);
   EXPECT_EQ(s["classifier_input"], "sensors");
   ASSERT_TRUE(db.model(1));
   EXPECT_EQ(json::parse(db.model(1)->metrics_json)["cv"]["grouped"]["folds"], 3);

@@ -38,12 +38,14 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
   EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
+  EXPECT_FALSE(d.dbm_repeatability_scales);                  // SPEC §5: the free-air spread
   EXPECT_EQ(d.classifier_input, ClassifierInput::kSensors);  // SPEC §4: the windows as measured
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
   s.classifier_input = ClassifierInput::kDeviation;
   s.train_unlabelled_contact = false;
   s.contact_horizon_s = 0.5;
   s.dbm_threshold_factor = 0.5;
+  s.dbm_repeatability_scales = true;
   s.auto_activate_margin = 0.01;
   s.select_by = CvKind::kRandomWindows;
   s.recording_ids = {3, 4};
@@ -54,6 +56,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_FALSE(back.train_unlabelled_contact);
   EXPECT_EQ(back.contact_horizon_s, 0.5);
   EXPECT_EQ(back.dbm_threshold_factor, 0.5);
+  EXPECT_TRUE(back.dbm_repeatability_scales);
   EXPECT_EQ(back.classifier_input, ClassifierInput::kDeviation);
   auto message = [](const std::string& text) {
     try {
@@ -74,6 +77,11 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
             std::string::npos);
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
   EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
+  EXPECT_NE(
+      message(R"({"dbm_repeatability_scales": "yes"})").find("$.dbm_repeatability_scales: expected true or false"),
+      std::string::npos);
+  EXPECT_NE(message(R"({"method": "tbm", "dbm_repeatability_scales": true})").find("needs a reference run"),
+            std::string::npos);
   EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})")
                 .find("$.classifier_input: expected \"sensors\", \"deviation\" or \"tau_deviation\""),
             std::string::npos);

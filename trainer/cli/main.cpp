@@ -68,6 +68,12 @@ int main(int argc, char** argv) {
       train->add_option("--dbm-threshold-factor", to.spec.dbm_threshold_factor,
                         "DBM online threshold as a multiple of the mean distance at the training changepoints (1 = SPEC)")
           ->capture_default_str();
+  auto* rep_scales_opt =
+      train
+          ->add_option("--dbm-repeatability-scales", to.spec.dbm_repeatability_scales,
+                       "DBM scales of tau_ext and w from the run-to-run repeatability (each contact recording "
+                       "against its reference) instead of the free-air spread (SPEC) (true/false)")
+          ->capture_default_str();
   auto* none_factor_opt =
       train->add_option("--dbm-none-factor", to.spec.dbm_none_factor,
                         "DBM none windows from detections at this fraction of the online threshold (0..1]")
@@ -176,6 +182,7 @@ int main(int argc, char** argv) {
         if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
         if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
+        if (rep_scales_opt->count()) merged.dbm_repeatability_scales = to.spec.dbm_repeatability_scales;
         if (input_opt->count()) merged.classifier_input = *cep::parseClassifierInput(classifier_input);
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;

@@ -82,6 +82,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     throw InvalidArgument("labelling: classifier input '" + std::string(toString(config.classifier_input)) +
                           "' needs a reference run (method dbm or hybrid, not tbm)");
   }
+  if (config.dbm_repeatability_scales && config.method == DetectionMethod::kTbm) {
+    throw InvalidArgument("labelling: dbm_repeatability_scales needs a reference run (method dbm or hybrid, not tbm)");
+  }
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
   }
@@ -124,7 +127,21 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   if (!dbm) {
     out.tbm = ThresholdDetector::fit(free_air, config.tbm_k);
   } else {
-    const auto scales = DistanceDetector::fitScales(free_air, config.channels);
+    auto scales = DistanceDetector::fitScales(free_air, config.channels);
+    if (config.dbm_repeatability_scales) {
+      std::vector<DistanceDetector::RunPair> runs;
+      for (const auto& in : inputs) {
+        const Recording& r = *in.recording;
+        if (isFreeAir(r) || isTaskReference(r) || in.reference == nullptr) continue;
+        // A task run against a free-air reference deviates through all its task contacts.
+        if (recordingClass(r) == ContactClass::kTaskContact && !taskAwareReference(in)) continue;
+        runs.push_back({&r, in.reference});
+      }
+      if (runs.empty()) {
+        throw InvalidArgument("labelling: dbm_repeatability_scales needs contact recordings with their reference runs");
+      }
+      scales = DistanceDetector::fitRepeatabilityScales(runs, config.channels, scales);
+    }
     const DistanceDetector unthresholded(config.channels, scales, 0.0);
     std::vector<std::vector<std::size_t>> cps(inputs.size());
     parallelFor(inputs.size(), threads, [&](std::size_t i) {

@@ -256,6 +256,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.min_segment = spec.min_segment;
   lc.dbm_none_factor = spec.dbm_none_factor;
   lc.dbm_threshold_factor = spec.dbm_threshold_factor;
+  lc.dbm_repeatability_scales = spec.dbm_repeatability_scales;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
   lc.classifier_input = spec.classifier_input;
@@ -296,6 +297,10 @@ void TrainingSpec::validate() const {
   }
   if (!(dbm_threshold_factor > 0.0 && dbm_threshold_factor <= 10.0)) {
     throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
+  }
+  if (dbm_repeatability_scales && method == DetectionMethod::kTbm) {
+    throw InvalidArgument(
+        "training spec: dbm_repeatability_scales needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (classifier_input != ClassifierInput::kSensors && method == DetectionMethod::kTbm) {
     throw InvalidArgument("training spec: classifier_input \"" + std::string(toString(classifier_input)) +
@@ -354,6 +359,9 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.dbm_none_factor = getNumber(v, path);
     } else if (key == "dbm_threshold_factor") {
       s.dbm_threshold_factor = getNumber(v, path);
+    } else if (key == "dbm_repeatability_scales") {
+      if (!v.is_boolean()) specError(path, "expected true or false");
+      s.dbm_repeatability_scales = v.get<bool>();
     } else if (key == "train_unlabelled_contact") {
       if (!v.is_boolean()) specError(path, "expected true or false");
       s.train_unlabelled_contact = v.get<bool>();
@@ -422,6 +430,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"min_segment", s.min_segment},
             {"dbm_none_factor", s.dbm_none_factor},
             {"dbm_threshold_factor", s.dbm_threshold_factor},
+            {"dbm_repeatability_scales", s.dbm_repeatability_scales},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
             {"classifier_input", std::string(toString(s.classifier_input))},

@@ -47,6 +47,23 @@ class DistanceDetector {
   /// `channels` (the message names the recording index and the channels).
   static std::array<double, kDistanceDimCount> fitScales(std::span<const Recording> free_air, const ChannelSet& channels);
 
+  /// An execution and the reference run of its task (both non-null).
+  struct RunPair {
+    const Recording* execution = nullptr;
+    const Recording* reference = nullptr;
+  };
+
+  /// Scales from repeat runs (training option `dbm_scales: repeatability`, beyond SPEC §5): for
+  /// the tau_ext and w dimensions, s_k = 1.4826 · median |e_k − median e_k| of the deviation
+  /// e = execution − reference at the same trajectory time (deviationRecording) over every frame
+  /// of every pair. That is the run-to-run repeatability of the signal, robust to the contacts
+  /// the executions contain as long as they fill fewer than half of the frames; floored at
+  /// 1e-6. The p, o and q dimensions keep `base`'s scales (the spread of the motion). Throws
+  /// InvalidArgument when there are no pairs or no frames, a pointer is null, or a run lacks a
+  /// channel of `channels` (the message names the pair).
+  static std::array<double, kDistanceDimCount> fitRepeatabilityScales(
+      std::span<const RunPair> runs, const ChannelSet& channels, const std::array<double, kDistanceDimCount>& base);
+
   /// Distance of execution frame `x` from reference frame `reference` [1]. No allocation.
   double distance(const Frame& x, const Frame& reference) const noexcept;
   /// d for every execution frame, aligned by sample index (same trajectory time); when the

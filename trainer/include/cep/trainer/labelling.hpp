@@ -59,6 +59,12 @@ struct LabellingConfig {
   /// (1: SPEC §5). Below 1 the detector also flags softer deviations (light touches, slow
   /// ramps), which the classifier then has to sort out; docs/training.md has the measured effect.
   double dbm_threshold_factor = 1.0;
+  /// DBM scales s_k of tau_ext and w: the run-to-run repeatability, fitted from every contact
+  /// recording against its reference (DistanceDetector::fitRepeatabilityScales), instead of the
+  /// free-air spread (fitScales, SPEC §5's stated choice). The free-air spread holds the
+  /// estimator's model error over all motions, which a reference run of the same motion has
+  /// too; docs/training.md has the measured effect.
+  bool dbm_repeatability_scales = false;
   /// Train on windows in true contact whose ground-truth label is empty (the rest of a
   /// collision after its first 200 ms, SPEC §7) with the recording's class (SPEC §6), or skip
   /// them. Open-loop recordings keep pressing after a collision; a robot running CEP stops.

@@ -41,6 +41,7 @@ struct TrainingSpec {
   std::size_t min_segment = 10;         ///< [samples] shortest changepoint segment (DBM)
   double dbm_none_factor = 0.5;         ///< DBM `none` windows from detections at this fraction of the threshold (see labelling.hpp)
   double dbm_threshold_factor = 1.0;    ///< see LabellingConfig::dbm_threshold_factor (1: SPEC §5)
+  bool dbm_repeatability_scales = false;  ///< see LabellingConfig::dbm_repeatability_scales (false: SPEC §5)
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
   /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
