@@ -867,9 +867,9 @@ void paperSet(std::uint64_t seed, std::vector<Plan>& out) {
     p.s.kind = "mixed";
     p.group = "mixed";
     // During the second contact: a downward or sideways hand force on the tool or gripper, from
-    // 0.1 s after the tool has reached its depth (1.1 s after the descent began 0.2 s into the
-    // contact's interval: the touch itself comes 0.3-0.6 s into the descent) until the lift, so
-    // that the contact begins as the task's and the person joins it.
+    // 1.3 s into the contact's interval until the lift, so that the contact begins as the task's
+    // and the person joins it. The descent starts 0.2 s into the interval and reaches its depth
+    // at 1.0 s (slide) or 1.2 s (press); the hand comes 0.7-0.9 s after the touch.
     const Interval& c = p.contacts[1];
     Interaction during;
     during.type = k == 0 ? InteractionType::kPush : InteractionType::kPull;

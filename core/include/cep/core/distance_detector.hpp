@@ -53,12 +53,12 @@ class DistanceDetector {
     const Recording* reference = nullptr;
   };
 
-  /// Scales from repeat runs (training option `dbm_scales: repeatability`, beyond SPEC §5): for
+  /// Scales from repeat runs (training option `dbm_repeatability_scales`, beyond SPEC §5): for
   /// the tau_ext and w dimensions, s_k = 1.4826 · median |e_k − median e_k| of the deviation
   /// e = execution − reference at the same trajectory time (deviationRecording) over every frame
-  /// of every pair. That is the run-to-run repeatability of the signal, robust to the contacts
-  /// the executions contain as long as they fill fewer than half of the frames; floored at
-  /// 1e-6. The p, o and q dimensions keep `base`'s scales (the spread of the motion). Throws
+  /// of every pair (of an even count, the upper of the two middle values). That is the
+  /// run-to-run repeatability of the signal, robust to the contacts the executions contain as
+  /// long as they fill fewer than half of the frames; floored at 1e-6. The p, o and q dimensions keep `base`'s scales (the spread of the motion). Throws
   /// InvalidArgument when there are no pairs or no frames, a pointer is null, or a run lacks a
   /// channel of `channels` (the message names the pair).
   static std::array<double, kDistanceDimCount> fitRepeatabilityScales(
