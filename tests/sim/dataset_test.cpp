@@ -256,6 +256,19 @@ TEST(DatasetPlan, BaseLinkHandsPushTangentiallyOnTheSurface) {
   EXPECT_GE(seen, 3U);
 }
 
+// Runs the recordings of plan group `group` (not their references) of the paper sets of `seeds`
+// through the twin: f(seed, planned recording, recorded run).
+template <class F>
+void runGroup(const std::string& group, std::initializer_list<std::uint64_t> seeds, F f) {
+  for (std::uint64_t seed : seeds) {
+    DatasetOptions o;
+    o.seed = seed;
+    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
+      if (r.group == group && r.role != "reference") f(seed, r, runScenario(r.scenario));
+    }
+  }
+}
+
 // Box pushes, run in the twin: each touches only its box (three events of a light push, no
 // landing on a box that an earlier push moved), and side boxes are pushed sideways too, which
 // loads the vertical base joint as a hand's push does. Before session 7 every push was within
@@ -264,35 +277,29 @@ TEST(DatasetPlan, BaseLinkHandsPushTangentiallyOnTheSurface) {
 // 86 N event.
 TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
   std::size_t sideways = 0, events = 0;
-  for (std::uint64_t seed : {3ULL, 19ULL}) {
-    DatasetOptions o;
-    o.seed = seed;
-    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
-      if (r.group != "task_contact/push" || r.role == "reference") continue;
-      const Recording rec = runScenario(r.scenario);
-      std::set<int> ids(rec.events.begin(), rec.events.end());
-      ids.erase(0);
-      EXPECT_EQ(ids.size(), r.contacts) << r.scenario.name << " seed " << seed;
-      for (int id : ids) {
-        ++events;
-        double peak = 0.0;
-        std::size_t first = rec.frames.size(), last = 0;
-        for (std::size_t i = 0; i < rec.frames.size(); ++i) {
-          if (rec.events[i] != id) continue;
-          peak = std::max(peak, rec.contact_force[i]);
-          first = std::min(first, i);
-          last = i;
-        }
-        EXPECT_LT(peak, 30.0) << r.scenario.name << " seed " << seed << " event " << id;
-        // The tool's way during the event against the direction away from the base.
-        const auto& a = rec.frames[first].p;
-        const auto& b = rec.frames[last].p;
-        const double moved = std::atan2(b[1] - a[1], b[0] - a[0]), radial = std::atan2(a[1], a[0]);
-        const double off = std::remainder(moved - radial, 2.0 * std::numbers::pi);
-        if (std::abs(off) > 0.7) ++sideways;
+  runGroup("task_contact/push", {3, 19}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
+    std::set<int> ids(rec.events.begin(), rec.events.end());
+    ids.erase(0);
+    EXPECT_EQ(ids.size(), r.contacts) << r.scenario.name << " seed " << seed;
+    for (int id : ids) {
+      ++events;
+      double peak = 0.0;
+      std::size_t first = rec.frames.size(), last = 0;
+      for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+        if (rec.events[i] != id) continue;
+        peak = std::max(peak, rec.contact_force[i]);
+        first = std::min(first, i);
+        last = i;
       }
+      EXPECT_LT(peak, 30.0) << r.scenario.name << " seed " << seed << " event " << id;
+      // The tool's way during the event against the direction away from the base.
+      const auto& a = rec.frames[first].p;
+      const auto& b = rec.frames[last].p;
+      const double moved = std::atan2(b[1] - a[1], b[0] - a[0]), radial = std::atan2(a[1], a[0]);
+      const double off = std::remainder(moved - radial, 2.0 * std::numbers::pi);
+      if (std::abs(off) > 0.7) ++sideways;
     }
-  }
+  });
   EXPECT_EQ(events, 12U);
   EXPECT_GE(sideways, 2U);
 }
@@ -303,29 +310,23 @@ TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
 // or before it (mixed_01), so the "task" event was a person's from its start.
 TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
   std::size_t joined = 0;
-  for (std::uint64_t seed : {19ULL, 7ULL}) {
-    DatasetOptions o;
-    o.seed = seed;
-    for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
-      if (r.group != "mixed" || r.role == "reference") continue;
-      const Recording rec = runScenario(r.scenario);
-      // Per event: time of its first sample, and of its first control_contact sample.
-      std::map<int, std::pair<double, double>> first;
-      for (std::size_t i = 0; i < rec.frames.size(); ++i) {
-        const int id = rec.events[i];
-        if (id == 0) continue;
-        auto it = first.try_emplace(id, rec.frames[i].t, -1.0).first;
-        if (rec.labels[i] == ContactClass::kControlContact && it->second.second < 0.0)
-          it->second.second = rec.frames[i].t;
-      }
-      for (const auto& [id, times] : first) {
-        const auto [start, control] = times;
-        if (control <= start) continue;  // no hand, or a hand from the start (the free-air push)
-        ++joined;
-        EXPECT_GE(control - start, 0.5) << r.scenario.name << " seed " << seed << " event " << id;
-      }
+  runGroup("mixed", {19, 7}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
+    // Per event: time of its first sample, and of its first control_contact sample.
+    std::map<int, std::pair<double, double>> first;
+    for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+      const int id = rec.events[i];
+      if (id == 0) continue;
+      auto it = first.try_emplace(id, rec.frames[i].t, -1.0).first;
+      if (rec.labels[i] == ContactClass::kControlContact && it->second.second < 0.0)
+        it->second.second = rec.frames[i].t;
     }
-  }
+    for (const auto& [id, times] : first) {
+      const auto [start, control] = times;
+      if (control <= start) continue;  // no hand, or a hand from the start (the free-air push)
+      ++joined;
+      EXPECT_GE(control - start, 0.5) << r.scenario.name << " seed " << seed << " event " << id;
+    }
+  });
   EXPECT_EQ(joined, 4U);  // two mixed recordings per seed, one joined contact each
 }
 
