@@ -35,6 +35,8 @@ gtest_discover_tests(cep_core_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
 # End-to-end tests of the offline CLI: run build/bin/cep on real files.
 add_executable(cep_cli_tests
+  support/test_data.cpp
+  support/test_model.cpp
   client/cli_test.cpp
 )
 target_include_directories(cep_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

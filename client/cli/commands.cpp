@@ -243,7 +243,11 @@ int runInspect(const std::filesystem::path& model, std::ostream& out) {
           << a.tbm->mean()[c] << " sigma = " << a.tbm->stddev()[c] << '\n';
     }
   }
-  if (a.dbm) out << "DBM detector     threshold = " << a.dbm->threshold() << '\n';
+  if (a.dbm) {
+    out << "DBM detector     threshold = " << a.dbm->threshold();
+    if (a.dbm->relativeTolerance() > 0.0) out << ", relative tolerance = " << a.dbm->relativeTolerance();
+    out << '\n';
+  }
   out << "merge gap        " << a.merge_gap << " samples\n";
   out << "SVM              RBF C-SVC, gamma = " << a.svm.gamma << ", " << a.svm.support_vectors.rows()
       << " support vectors, classes:";

@@ -54,9 +54,13 @@ void requireChannels(const Recording& r, const ChannelSet& needed, const char* w
 }  // namespace
 
 DistanceDetector::DistanceDetector(const ChannelSet& channels, std::array<double, kDistanceDimCount> scales,
-                                   double threshold)
-    : channels_(channels), threshold_(threshold) {
+                                   double threshold, double relative_tolerance)
+    : channels_(channels), threshold_(threshold), relative_tolerance_(relative_tolerance) {
   if (dimCount(channels_) == 0) throw InvalidArgument("distance detector: the channel set has no channel to compare");
+  if (!(relative_tolerance >= 0.0 && relative_tolerance <= 10.0)) {
+    throw InvalidArgument("distance detector: relative tolerance must be in [0, 10], got " +
+                          std::to_string(relative_tolerance));
+  }
   if (!(threshold >= 0.0) || !std::isfinite(threshold)) {
     throw InvalidArgument("distance detector: threshold must be a non-negative finite number, got " +
                           std::to_string(threshold));
@@ -190,6 +194,14 @@ double DistanceDetector::distance(const Frame& x, const Frame& reference) const 
   for (std::size_t k = 0; k < kDistanceDimCount; ++k) {
     const double r = present_[k] ? std::abs(a[k] - b[k]) * inv_scale_[k] : 0.0;
     term[k] = r * std::sqrt(r);  // r^1.5
+  }
+  if (relative_tolerance_ > 0.0) {
+    // The wrench (dimensions 14..19): the scale widened by α times the reference's load.
+    for (std::size_t k = 7 + kJointCount; k < 7 + kJointCount + kWrenchDim; ++k) {
+      if (!present_[k]) continue;
+      const double r = std::abs(a[k] - b[k]) / (scales_[k] + relative_tolerance_ * std::abs(b[k]));
+      term[k] = r * std::sqrt(r);
+    }
   }
   double part[4] = {0.0, 0.0, 0.0, 0.0};
   for (std::size_t k = 0; k < term.size(); k += 4) {

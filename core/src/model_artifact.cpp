@@ -331,7 +331,8 @@ bool ModelArtifact::operator==(const ModelArtifact& o) const {
   };
   auto same_dbm = [](const std::optional<DistanceDetector>& a, const std::optional<DistanceDetector>& b) {
     if (a.has_value() != b.has_value()) return false;
-    return !a || (a->channels() == b->channels() && a->scales() == b->scales() && a->threshold() == b->threshold());
+    return !a || (a->channels() == b->channels() && a->scales() == b->scales() && a->threshold() == b->threshold() &&
+                  a->relativeTolerance() == b->relativeTolerance());
   };
   return method == o.method && features == o.features && classifier_input == o.classifier_input &&
          channels == o.channels && feature_names == o.feature_names && normalizer == o.normalizer &&
@@ -358,6 +359,8 @@ std::string serializeArtifact(const ModelArtifact& a) {
     j["dbm"] = {{"channels", toJson(a.dbm->channels())},
                 {"scales", toVector(a.dbm->scales())},
                 {"threshold", a.dbm->threshold()}};
+    // Written only when set, so that a SPEC-distance model's artifact is as before.
+    if (a.dbm->relativeTolerance() > 0.0) j["dbm"]["relative_tolerance"] = a.dbm->relativeTolerance();
   }
   j["merge_gap"] = a.merge_gap;
   j["svm"] = toJson(a.svm);
@@ -434,7 +437,8 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
       const json& d = j["dbm"];
       a.dbm.emplace(channelsFromColumns(getStrings(d, "channels", "/dbm", source), source),
                     toArray<kDistanceDimCount>(getDoubles(d, "scales", "/dbm", source), "/dbm/scales", source),
-                    getDouble(d, "threshold", "/dbm", source));
+                    getDouble(d, "threshold", "/dbm", source),
+                    d.contains("relative_tolerance") ? getDouble(d, "relative_tolerance", "/dbm", source) : 0.0);
     }
   } catch (const ModelError&) {
     throw;

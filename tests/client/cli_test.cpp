@@ -10,8 +10,10 @@
 
 #include "cep/core/changepoints.hpp"
 #include "cep/core/feature_extractor.hpp"
+#include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "support/cli_run.hpp"
+#include "support/test_model.hpp"
 
 namespace cep {
 namespace {
@@ -158,6 +160,16 @@ TEST_F(CliTest, DemoRunsEndToEndAndInspectReadsItsModel) {
   const CliRun bad = cep("inspect --model " + (out / "bad.cepmodel").string());
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("checksum mismatch"), std::string::npos) << bad.err;
+}
+
+TEST_F(CliTest, InspectShowsTheDbmThresholdAndRelativeTolerance) {
+  ModelArtifact a = test::trainedTestArtifact(DetectionMethod::kDbm);
+  a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), a.dbm->threshold(), 0.1);
+  saveArtifact(a, dir_ / "dbm.cepmodel");
+  const CliRun i = cep("inspect --model " + (dir_ / "dbm.cepmodel").string());
+  ASSERT_EQ(i.exit_code, 0) << i.err;
+  EXPECT_NE(i.out.find("method           dbm"), std::string::npos) << i.out;
+  EXPECT_NE(i.out.find(", relative tolerance = 0.1\n"), std::string::npos) << i.out;
 }
 
 TEST_F(CliTest, SeparabilityReportsTheBestRuleAndTheHeldOutFigure) {

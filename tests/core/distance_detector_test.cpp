@@ -78,6 +78,55 @@ TEST(DistanceDetector, DistanceMatchesHandComputation) {
   EXPECT_NEAR(DistanceDetector(ChannelSet::all(), s, 1.0).distance(a, b), std::pow(2.0, 1.5), 1e-12);
 }
 
+// A relative tolerance α widens the wrench scales by α times the reference's load,
+// |(w − w_ref) / (s + α |w_ref|)|^1.5; p, o, tau_ext and q terms are SPEC's; α = 0 is SPEC's.
+TEST(DistanceDetector, RelativeToleranceWidensTheSensorScalesByTheReferencesLoad) {
+  Scales s = onesScales();
+  s[16] = 0.3;  // fz
+  s[0] = 0.1;   // px
+  Frame x, y;
+  y.w[2] = -10.0;  // the reference presses with 10 N
+  x.w[2] = -10.6;  // the execution 0.6 N more
+  const double spec = std::pow(0.6 / 0.3, 1.5);
+  EXPECT_NEAR(DistanceDetector(ChannelSet::all(), s, 1.0).distance(x, y), spec, 1e-12);
+  const DistanceDetector tolerant(ChannelSet::all(), s, 1.0, 0.1);
+  EXPECT_EQ(tolerant.relativeTolerance(), 0.1);
+  EXPECT_NEAR(tolerant.distance(x, y), std::pow(0.6 / (0.3 + 0.1 * 10.0), 1.5), 1e-12);
+  // Where the reference carries no load the tolerance changes nothing (a contact in free air).
+  Frame free_x, free_y;
+  free_x.w[2] = 0.6;
+  EXPECT_NEAR(tolerant.distance(free_x, free_y), spec, 1e-12);
+  // A pose or joint-torque deviation keeps its scale, however large the reference's values.
+  Frame px, py;
+  py.p[0] = 5.0;
+  px.p[0] = 5.2;
+  py.tau_ext[1] = 10.0;
+  px.tau_ext[1] = 11.0;  // tau2, scale 1
+  EXPECT_NEAR(tolerant.distance(px, py), std::pow(2.0, 1.5) + 1.0, 1e-12);
+  // Random frames: the hand computation with the widened scales.
+  std::mt19937 rng(3);
+  const DistanceDetector det(ChannelSet::all(), variedScales(), 1.0, 0.25);
+  for (int i = 0; i < 20; ++i) {
+    const Frame a = randomFrame(rng);
+    const Frame b = randomFrame(rng);
+    double expected = 0.0;
+    const Scales v = variedScales();
+    for (std::size_t k = 0; k < 3; ++k) expected += std::pow(std::abs(a.p[k] - b.p[k]) / v[k], 1.5);
+    const double sign = a.o[0] * b.o[0] + a.o[1] * b.o[1] + a.o[2] * b.o[2] + a.o[3] * b.o[3] < 0.0 ? -1.0 : 1.0;
+    for (std::size_t k = 0; k < 4; ++k) expected += std::pow(std::abs(a.o[k] - sign * b.o[k]) / v[3 + k], 1.5);
+    for (std::size_t c = 0; c < kSensorChannelCount; ++c) {
+      const double yb = sensorChannel(b, c);
+      const double widen = c < kJointCount ? 0.0 : 0.25 * std::abs(yb);  // the wrench only
+      expected += std::pow(std::abs(sensorChannel(a, c) - yb) / (v[7 + c] + widen), 1.5);
+    }
+    for (std::size_t k = 0; k < kJointCount; ++k) expected += std::pow(std::abs(a.q[k] - b.q[k]) / v[20 + k], 1.5);
+    EXPECT_NEAR(det.distance(a, b), expected, 1e-12 * expected);
+  }
+  for (double bad : {-0.1, 10.5, std::numeric_limits<double>::quiet_NaN()}) {
+    EXPECT_THROW(DistanceDetector(ChannelSet::all(), s, 1.0, bad), InvalidArgument) << bad;
+  }
+}
+
 TEST(DistanceDetector, QuaternionSignDoesNotChangeTheDistance) {
   std::mt19937 rng(2);
   const DistanceDetector det(ChannelSet::all(), variedScales(), 1.0);

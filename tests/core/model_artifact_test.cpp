@@ -167,6 +167,31 @@ TEST(ModelArtifact, ClassifierInputRoundTripsAndDefaultsToSensors) {
   expectModelError(editedJson([](json& x) { x["classifier_input"] = 1; }), "/classifier_input is not a string");
 }
 
+// The DBM relative tolerance is part of the model; an artifact without it reads as 0 (SPEC), and
+// a SPEC-distance model's artifact does not mention it.
+TEST(ModelArtifact, DbmRelativeToleranceRoundTripsAndDefaultsToZero) {
+  ModelArtifact a = dbmArtifact();
+  a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), a.dbm->threshold(), 0.1);
+  const std::string bytes = serializeArtifact(a);
+  EXPECT_EQ(json::parse(payloadOf(bytes))["dbm"]["relative_tolerance"], 0.1);
+  const ModelArtifact back = parseArtifact(bytes);
+  EXPECT_EQ(back.dbm->relativeTolerance(), 0.1);
+  EXPECT_TRUE(back == a);
+  EXPECT_FALSE(back == dbmArtifact());
+  json j = json::parse(payloadOf(serializeArtifact(dbmArtifact())));
+  EXPECT_FALSE(j["dbm"].contains("relative_tolerance"));
+  EXPECT_EQ(parseArtifact(withPayload(j.dump())).dbm->relativeTolerance(), 0.0);
+  j["dbm"]["relative_tolerance"] = -1.0;
+  try {
+    parseArtifact(withPayload(j.dump()));
+    FAIL() << "a negative relative tolerance was read";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("relative tolerance"), std::string::npos) << e.what();
+  }
+  j["dbm"]["relative_tolerance"] = "0.1";
+  EXPECT_THROW(parseArtifact(withPayload(j.dump())), ModelError);
+}
+
 TEST(ModelArtifact, DeviationInputNeedsAReferenceRun) {
   ModelArtifact a = tbmArtifact();
   a.classifier_input = ClassifierInput::kDeviation;

@@ -329,6 +329,24 @@ TEST(Labelling, DbmRepeatabilityScalesComeFromTheContactRecordingsAgainstTheirRe
   EXPECT_THROW(labelRecordings(tbm.inputs, tbm.config), InvalidArgument);
 }
 
+// The relative tolerance goes into the fitted detector, whose threshold comes from the
+// tolerant distances; out of [0, 1] it is refused.
+TEST(Labelling, DbmRelativeToleranceIsTheFittedDetectors) {
+  Fixture f(DetectionMethod::kDbm);
+  const Labelling spec = labelRecordings(f.inputs, f.config);
+  f.config.dbm_relative_tolerance = 0.1;
+  const Labelling tolerant = labelRecordings(f.inputs, f.config);
+  ASSERT_TRUE(spec.dbm && tolerant.dbm);
+  EXPECT_EQ(spec.dbm->relativeTolerance(), 0.0);
+  EXPECT_EQ(tolerant.dbm->relativeTolerance(), 0.1);
+  EXPECT_EQ(tolerant.dbm->scales(), spec.dbm->scales());
+  EXPECT_NE(tolerant.dbm->threshold(), spec.dbm->threshold());
+  for (double bad : {-0.1, 1.5}) {
+    f.config.dbm_relative_tolerance = bad;
+    EXPECT_THROW(labelRecordings(f.inputs, f.config), InvalidArgument) << bad;
+  }
+}
+
 TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
   {
     Fixture f(DetectionMethod::kTbm);

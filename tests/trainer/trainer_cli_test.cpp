@@ -447,16 +447,19 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
   EXPECT_NE(delay.err.find("decision_delay_s needs time_constant_s"), std::string::npos) << delay.err;
 }
 
-TEST_F(TrainerCliTest, ClassifierInputDeviationIsStoredInTheArtifactAndRefusedForTbm) {
+TEST_F(TrainerCliTest, DeviationInputAndRelativeToleranceAreStoredInTheArtifactAndRefusedForTbm) {
   const fs::path recs = writeCollection("recs");
   const CliRun t =
-      reg("train --recordings " + recs.string() + " --method hybrid --classifier-input deviation" + kFast + "--quiet");
+      reg("train --recordings " + recs.string() +
+          " --method hybrid --classifier-input deviation --dbm-relative-tolerance 0.1" + kFast + "--quiet");
   ASSERT_EQ(t.exit_code, 0) << where(t);
   const fs::path artifact = dir_ / "m.cepmodel";
   ASSERT_EQ(reg("export 1 --out " + artifact.string()).exit_code, 0);
   const ModelArtifact loaded = loadArtifact(artifact);
   EXPECT_EQ(loaded.method, DetectionMethod::kHybrid);
   EXPECT_EQ(loaded.classifier_input, ClassifierInput::kDeviation);
+  ASSERT_TRUE(loaded.dbm.has_value());
+  EXPECT_EQ(loaded.dbm->relativeTolerance(), 0.1);
   // The held-out replay runs the deviation model (against each recording's reference).
   const CliRun ev = reg("evaluate 1 --split all");
   EXPECT_EQ(ev.exit_code, 0) << where(ev);
@@ -464,6 +467,9 @@ TEST_F(TrainerCliTest, ClassifierInputDeviationIsStoredInTheArtifactAndRefusedFo
   const CliRun tbm = reg("train --method tbm --classifier-input deviation" + kFast + "--quiet");
   EXPECT_NE(tbm.exit_code, 0) << where(tbm);
   EXPECT_NE((tbm.out + tbm.err).find("needs a reference run"), std::string::npos) << where(tbm);
+  const CliRun tbm_tol = reg("train --method tbm --dbm-relative-tolerance 0.1" + kFast + "--quiet");
+  EXPECT_NE(tbm_tol.exit_code, 0) << where(tbm_tol);
+  EXPECT_NE((tbm_tol.out + tbm_tol.err).find("needs a reference run"), std::string::npos) << where(tbm_tol);
   const CliRun bad = reg("train --method dbm --classifier-input raw" + kFast + "--quiet");
   EXPECT_NE(bad.exit_code, 0) << where(bad);
   EXPECT_NE((bad.out + bad.err).find("--classifier-input"), std::string::npos) << where(bad);

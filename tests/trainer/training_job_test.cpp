@@ -39,6 +39,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
   EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
   EXPECT_FALSE(d.dbm_repeatability_scales);                  // SPEC §5: the free-air spread
+  EXPECT_EQ(d.dbm_relative_tolerance, 0.0);                  // SPEC §5: the distance as defined
   EXPECT_EQ(d.classifier_input, ClassifierInput::kSensors);  // SPEC §4: the windows as measured
   TrainingSpec s = smallSpec(DetectionMethod::kDbm);
   s.classifier_input = ClassifierInput::kDeviation;
@@ -46,6 +47,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   s.contact_horizon_s = 0.5;
   s.dbm_threshold_factor = 0.5;
   s.dbm_repeatability_scales = true;
+  s.dbm_relative_tolerance = 0.1;
   s.auto_activate_margin = 0.01;
   s.select_by = CvKind::kRandomWindows;
   s.recording_ids = {3, 4};
@@ -57,6 +59,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(back.contact_horizon_s, 0.5);
   EXPECT_EQ(back.dbm_threshold_factor, 0.5);
   EXPECT_TRUE(back.dbm_repeatability_scales);
+  EXPECT_EQ(back.dbm_relative_tolerance, 0.1);
   EXPECT_EQ(back.classifier_input, ClassifierInput::kDeviation);
   auto message = [](const std::string& text) {
     try {
@@ -81,6 +84,11 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
       message(R"({"dbm_repeatability_scales": "yes"})").find("$.dbm_repeatability_scales: expected true or false"),
       std::string::npos);
   EXPECT_NE(message(R"({"method": "tbm", "dbm_repeatability_scales": true})").find("needs a reference run"),
+            std::string::npos);
+  EXPECT_NE(
+      message(R"({"method": "dbm", "dbm_relative_tolerance": 2})").find("dbm_relative_tolerance must be in [0, 1]"),
+      std::string::npos);
+  EXPECT_NE(message(R"({"method": "tbm", "dbm_relative_tolerance": 0.1})").find("needs a reference run"),
             std::string::npos);
   EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})")
                 .find("$.classifier_input: expected \"sensors\", \"deviation\" or \"tau_deviation\""),

@@ -74,6 +74,12 @@ int main(int argc, char** argv) {
                        "DBM scales of tau_ext and w from the run-to-run repeatability (each contact recording "
                        "against its reference) instead of the free-air spread (SPEC) (true/false)")
           ->capture_default_str();
+  auto* rel_tol_opt =
+      train
+          ->add_option("--dbm-relative-tolerance", to.spec.dbm_relative_tolerance,
+                       "DBM: wrench deviations relative to the reference's own load at the tool, scale s + A |y| "
+                       "(0 = SPEC) [0, 1]")
+          ->capture_default_str();
   auto* none_factor_opt =
       train->add_option("--dbm-none-factor", to.spec.dbm_none_factor,
                         "DBM none windows from detections at this fraction of the online threshold (0..1]")
@@ -183,6 +189,7 @@ int main(int argc, char** argv) {
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
         if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
         if (rep_scales_opt->count()) merged.dbm_repeatability_scales = to.spec.dbm_repeatability_scales;
+        if (rel_tol_opt->count()) merged.dbm_relative_tolerance = to.spec.dbm_relative_tolerance;
         if (input_opt->count()) merged.classifier_input = *cep::parseClassifierInput(classifier_input);
         if (margin_opt->count()) merged.auto_activate_margin = margin;
         to.spec = merged;

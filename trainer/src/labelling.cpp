@@ -82,6 +82,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     throw InvalidArgument("labelling: classifier input '" + std::string(toString(config.classifier_input)) +
                           "' needs a reference run (method dbm or hybrid, not tbm)");
   }
+  if (!(config.dbm_relative_tolerance >= 0.0 && config.dbm_relative_tolerance <= 1.0)) {
+    throw InvalidArgument("labelling: dbm_relative_tolerance must be in [0, 1]");
+  }
   if (config.dbm_repeatability_scales && config.method == DetectionMethod::kTbm) {
     throw InvalidArgument("labelling: dbm_repeatability_scales needs a reference run (method dbm or hybrid, not tbm)");
   }
@@ -142,7 +145,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       }
       scales = DistanceDetector::fitRepeatabilityScales(runs, config.channels, scales);
     }
-    const DistanceDetector unthresholded(config.channels, scales, 0.0);
+    const DistanceDetector unthresholded(config.channels, scales, 0.0, config.dbm_relative_tolerance);
     std::vector<std::vector<std::size_t>> cps(inputs.size());
     parallelFor(inputs.size(), threads, [&](std::size_t i) {
       const LabellingInput& in = inputs[i];
@@ -175,8 +178,10 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     if (cp_used.empty()) {
       throw InvalidArgument("labelling: DBM needs at least one control-contact or collision recording with contacts");
     }
-    out.dbm = DistanceDetector(config.channels, scales,
-                               config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used));
+    out.dbm =
+        DistanceDetector(config.channels, scales,
+                         config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used),
+                         config.dbm_relative_tolerance);
   }
 
   const bool deviation = dbm && config.classifier_input != ClassifierInput::kSensors;
@@ -235,7 +240,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       if (in.reference != nullptr) events = out.dbm->detect(r, *in.reference, config.merge_gap);
     } else {
       events = cp_events[i];
-      const DistanceDetector near(config.channels, out.dbm->scales(), out.dbm->threshold() * config.dbm_none_factor);
+      const DistanceDetector near(config.channels, out.dbm->scales(), out.dbm->threshold() * config.dbm_none_factor,
+                                  out.dbm->relativeTolerance());
       false_detections = outside(near.detect(r, *in.reference, config.merge_gap), events);
     }
     if (!events.empty() || !false_detections.empty()) {

@@ -257,6 +257,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.dbm_none_factor = spec.dbm_none_factor;
   lc.dbm_threshold_factor = spec.dbm_threshold_factor;
   lc.dbm_repeatability_scales = spec.dbm_repeatability_scales;
+  lc.dbm_relative_tolerance = spec.dbm_relative_tolerance;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
   lc.classifier_input = spec.classifier_input;
@@ -297,6 +298,13 @@ void TrainingSpec::validate() const {
   }
   if (!(dbm_threshold_factor > 0.0 && dbm_threshold_factor <= 10.0)) {
     throw InvalidArgument("training spec: dbm_threshold_factor must be in (0, 10] (1: SPEC §5)");
+  }
+  if (!(dbm_relative_tolerance >= 0.0 && dbm_relative_tolerance <= 1.0)) {
+    throw InvalidArgument("training spec: dbm_relative_tolerance must be in [0, 1] (0: SPEC §5)");
+  }
+  if (dbm_relative_tolerance > 0.0 && method == DetectionMethod::kTbm) {
+    throw InvalidArgument(
+        "training spec: dbm_relative_tolerance needs a reference run (method dbm or hybrid, not tbm)");
   }
   if (dbm_repeatability_scales && method == DetectionMethod::kTbm) {
     throw InvalidArgument(
@@ -359,6 +367,8 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.dbm_none_factor = getNumber(v, path);
     } else if (key == "dbm_threshold_factor") {
       s.dbm_threshold_factor = getNumber(v, path);
+    } else if (key == "dbm_relative_tolerance") {
+      s.dbm_relative_tolerance = getNumber(v, path);
     } else if (key == "dbm_repeatability_scales") {
       if (!v.is_boolean()) specError(path, "expected true or false");
       s.dbm_repeatability_scales = v.get<bool>();
@@ -431,6 +441,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"dbm_none_factor", s.dbm_none_factor},
             {"dbm_threshold_factor", s.dbm_threshold_factor},
             {"dbm_repeatability_scales", s.dbm_repeatability_scales},
+            {"dbm_relative_tolerance", s.dbm_relative_tolerance},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
             {"classifier_input", std::string(toString(s.classifier_input))},

@@ -27,15 +27,22 @@ inline constexpr std::array<std::string_view, kDistanceDimCount> kDistanceDimNam
 
 /// d_t = Σ_k |(x_k − y_k) / s_k|^1.5 over the distance dimensions present in the channel set,
 /// with the reference quaternion sign-aligned to the execution's (q and −q are the same
-/// orientation). Immutable after construction; all const member functions are thread-safe.
+/// orientation). With a relative tolerance α > 0 (beyond SPEC §5) the wrist wrench terms are
+/// |(w_k − w_ref,k) / (s_k + α |w_ref,k|)|^1.5: where the reference itself carries a load at the
+/// tool (the task's own contact forces) a deviation of α times that load weighs as one scale, as
+/// a task's forces vary from run to run; where it carries none the distance is SPEC's. The
+/// tau_ext terms keep their scales (a reference's tau_ext holds model error as well as load).
+/// Immutable after construction; all const member functions are thread-safe.
 class DistanceDetector {
  public:
   /// `scales` s_k in kDistanceDimNames order, in the unit of each dimension ([m], [1], [Nm],
   /// [N], [rad]); entries of absent dimensions are ignored and stored as 1. `threshold` is the
-  /// online flag level on d [1]. Throws InvalidArgument when the channel set has no distance
-  /// dimension, a present dimension's scale is not a positive finite number (the message names
-  /// it), or the threshold is negative or not finite.
-  DistanceDetector(const ChannelSet& channels, std::array<double, kDistanceDimCount> scales, double threshold);
+  /// online flag level on d [1]; `relative_tolerance` α [1] (0: SPEC §5). Throws
+  /// InvalidArgument when the channel set has no distance dimension, a present dimension's scale
+  /// is not a positive finite number (the message names it), the threshold is negative or not
+  /// finite, or α is outside [0, 10].
+  DistanceDetector(const ChannelSet& channels, std::array<double, kDistanceDimCount> scales, double threshold,
+                   double relative_tolerance = 0.0);
 
   /// Per-dimension scales from free-air runs: s_k = population std of dimension k over all
   /// stacked samples, floored at 1e-6. For the sensor channels this is the TBM sigma (the
@@ -96,6 +103,8 @@ class DistanceDetector {
   const ChannelSet& channels() const noexcept { return channels_; }
   /// Per-dimension scales s_k, kDistanceDimNames order; 1 for absent dimensions.
   const std::array<double, kDistanceDimCount>& scales() const noexcept { return scales_; }
+  /// Relative tolerance α of the wrench terms (0: SPEC §5).
+  double relativeTolerance() const noexcept { return relative_tolerance_; }
   /// Online flag level on d [1].
   double threshold() const noexcept { return threshold_; }
 
@@ -103,6 +112,7 @@ class DistanceDetector {
   ChannelSet channels_;
   std::array<double, kDistanceDimCount> scales_{};
   double threshold_ = 0.0;
+  double relative_tolerance_ = 0.0;
   std::array<double, kDistanceDimCount> inv_scale_{};  // 1 / s_k, 0 for absent dimensions
   std::array<bool, kDistanceDimCount> present_{};      // dimension k is compared
 };

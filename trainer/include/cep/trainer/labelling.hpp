@@ -65,6 +65,10 @@ struct LabellingConfig {
   /// estimator's model error over all motions, which a reference run of the same motion has
   /// too; docs/training.md has the measured effect.
   bool dbm_repeatability_scales = false;
+  /// DBM relative tolerance α (DistanceDetector): the wrench terms of d are scaled by
+  /// s_k + α |y_k|, y the reference, so a task's own contact forces may vary by α between runs
+  /// (0: SPEC §5's distance). Stored in the model; docs/training.md has the measured effect.
+  double dbm_relative_tolerance = 0.0;
   /// Train on windows in true contact whose ground-truth label is empty (the rest of a
   /// collision after its first 200 ms, SPEC §7) with the recording's class (SPEC §6), or skip
   /// them. Open-loop recordings keep pressing after a collision; a robot running CEP stops.

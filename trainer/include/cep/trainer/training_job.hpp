@@ -42,6 +42,7 @@ struct TrainingSpec {
   double dbm_none_factor = 0.5;         ///< DBM `none` windows from detections at this fraction of the threshold (see labelling.hpp)
   double dbm_threshold_factor = 1.0;    ///< see LabellingConfig::dbm_threshold_factor (1: SPEC §5)
   bool dbm_repeatability_scales = false;  ///< see LabellingConfig::dbm_repeatability_scales (false: SPEC §5)
+  double dbm_relative_tolerance = 0.0;    ///< see LabellingConfig::dbm_relative_tolerance (0: SPEC §5)
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
   /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
