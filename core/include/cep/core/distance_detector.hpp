@@ -65,9 +65,10 @@ class DistanceDetector {
   /// e = execution − reference at the same trajectory time (deviationRecording) over every frame
   /// of every pair (of an even count, the upper of the two middle values). That is the
   /// run-to-run repeatability of the signal, robust to the contacts the executions contain as
-  /// long as they fill fewer than half of the frames; floored at 1e-6. The p, o and q dimensions keep `base`'s scales (the spread of the motion). Throws
-  /// InvalidArgument when there are no pairs or no frames, a pointer is null, or a run lacks a
-  /// channel of `channels` (the message names the pair).
+  /// long as they fill fewer than half of the frames; floored at 1e-6. The p, o and q
+  /// dimensions keep `base`'s scales (the spread of the motion). Throws InvalidArgument when
+  /// there are no pairs or no frames, a pointer is null, or a run lacks a channel of `channels`
+  /// (the message names the pair).
   static std::array<double, kDistanceDimCount> fitRepeatabilityScales(
       std::span<const RunPair> runs, const ChannelSet& channels, const std::array<double, kDistanceDimCount>& base);
 
