@@ -114,6 +114,81 @@ Joints toolDown(double x, double y, double z, double yaw = 0.0, double tool_len 
   return {std::atan2(y, x), q2, 0.0, q4, 0.0, kPi - q2 - q4 + tilt, yaw};
 }
 
+/// The same tool pose with the elbow swung out of the arm's plane: joint 3 at `swing` [rad] and
+/// joints 1, 2, 4, 5, 6 solved (Gauss-Newton from the planar pose, the swing reached in steps) so
+/// that the tool tip and the tool's axis are where `toolDown` puts them; q7 = yaw. A 7-DoF arm
+/// holds a pose with its elbow anywhere on a circle, and a person teaching it leaves the elbow
+/// where it falls, not in the vertical plane through the base. swing = 0 is `toolDown` itself.
+Joints toolDownSwung(double x, double y, double z, double yaw, double tool_len, double tilt, double swing) {
+  Joints q = toolDown(x, y, z, yaw, tool_len, tilt);
+  if (swing == 0.0) return q;
+  const ArmPoints goal = forward(q, tool_len);
+  const Vec3 axis_goal = apply(goal.rot[6], {0, 0, 1});
+  constexpr std::array<std::size_t, 5> kFree{0, 1, 3, 4, 5};
+  using Residual = std::array<double, 6>;
+  auto residual = [&](const Joints& qq) {
+    const ArmPoints a = forward(qq, tool_len);
+    const Vec3 axis = apply(a.rot[6], {0, 0, 1});
+    Residual e{};
+    for (std::size_t i = 0; i < 3; ++i) {
+      e[i] = a.tip[i] - goal.tip[i];
+      e[3 + i] = 0.2 * (axis[i] - axis_goal[i]);  // 0.2 m: an angle error weighed as the tip's
+    }
+    return e;
+  };
+  auto norm = [](const Residual& e) {
+    double n = 0.0;
+    for (double v : e) n += v * v;
+    return std::sqrt(n);
+  };
+  constexpr int kSteps = 4;
+  for (int step = 1; step <= kSteps; ++step) {
+    q[2] = swing * step / kSteps;
+    for (int it = 0; it < 30; ++it) {
+      const Residual e = residual(q);
+      if (norm(e) < 1e-12) break;
+      std::array<Residual, 5> jac{};  // columns: d e / d q_free[c]
+      for (std::size_t c = 0; c < 5; ++c) {
+        Joints qp = q, qm = q;
+        qp[kFree[c]] += 1e-7;
+        qm[kFree[c]] -= 1e-7;
+        const Residual ep = residual(qp), em = residual(qm);
+        for (std::size_t r = 0; r < 6; ++r) jac[c][r] = (ep[r] - em[r]) / 2e-7;
+      }
+      // Gauss-Newton step: (J^T J) dq = -J^T e, by elimination with partial pivoting.
+      std::array<std::array<double, 6>, 5> m{};
+      for (std::size_t a = 0; a < 5; ++a) {
+        for (std::size_t b = 0; b < 5; ++b)
+          for (std::size_t r = 0; r < 6; ++r) m[a][b] += jac[a][r] * jac[b][r];
+        for (std::size_t r = 0; r < 6; ++r) m[a][5] -= jac[a][r] * e[r];
+      }
+      for (std::size_t c = 0; c < 5; ++c) {
+        std::size_t piv = c;
+        for (std::size_t r = c + 1; r < 5; ++r)
+          if (std::abs(m[r][c]) > std::abs(m[piv][c])) piv = r;
+        std::swap(m[c], m[piv]);
+        if (std::abs(m[c][c]) < 1e-14) throw InvalidArgument("dataset: a singular arm pose with the elbow swung out");
+        for (std::size_t r = c + 1; r < 5; ++r) {
+          const double f = m[r][c] / m[c][c];
+          for (std::size_t k = c; k < 6; ++k) m[r][k] -= f * m[c][k];
+        }
+      }
+      std::array<double, 5> dq{};
+      for (std::size_t c = 5; c-- > 0;) {
+        double v = m[c][5];
+        for (std::size_t k = c + 1; k < 5; ++k) v -= m[c][k] * dq[k];
+        dq[c] = v / m[c][c];
+      }
+      for (std::size_t c = 0; c < 5; ++c) q[kFree[c]] += dq[c];
+    }
+  }
+  if (norm(residual(q)) > 1e-7)
+    throw InvalidArgument("dataset: no arm pose with the elbow swung out for this tool point");
+  for (std::size_t i = 1; i < kJointCount; i += 2)
+    if (std::abs(q[i]) > 2.05) throw InvalidArgument("dataset: a swung-out arm pose bends a joint past its limit");
+  return q;
+}
+
 /// A tool tilt for a task contact around (x, y): up to ±0.25 rad (14°), leaning back towards
 /// the base close in, where leaning forward would bend the elbow past 2.0 rad.
 /// `closest`: the smallest distance from the base axis the tool tip takes in that contact [m].
@@ -556,7 +631,9 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   Path path(kHomeQ);
   // Tool tilts from their own generator: the other draws stay as they were.
   Rng tilts(mix(seed ^ 0x7117'0001ULL));
+  Rng swings(mix(seed ^ 0x54170001'0000ULL));  // elbow swings from their own generator
   for (int k = 0; k < n; ++k) {
+    const double swing = varied ? swings.uniform(-0.6, 0.6) : 0.0;  // joint 3, the elbow out of the plane
     const double x = rng.uniform(0.40, 0.65), y = rng.uniform(-0.3, 0.3);
     // 1.5-12 mm below the top: steady press forces from a light touch (~5 N) to ~40 N.
     const double depth = varied ? rng.uniform(0.0015, 0.012) : rng.uniform(0.004, 0.008);
@@ -572,27 +649,27 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
         ay = y - off * std::sin(a);
       } while (std::hypot(ax, ay) < 0.44 || std::hypot(ax, ay) > 0.68);
       const double tilt = taskTilt(tilts, std::min(std::hypot(x, y), std::hypot(ax, ay)));
-      path.to(toolDown(ax, ay, 0.03, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
+      path.to(toolDownSwung(ax, ay, 0.03, yaw, kStylusLen, tilt, swing), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.3, 0.45));
+      path.to(toolDownSwung(x, y, -depth, yaw, kStylusLen, tilt, swing), rng.uniform(0.3, 0.45));
       path.hold(rng.uniform(0.1, 0.5));
-      path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), 0.4);
+      path.to(toolDownSwung(x, y, 0.04, yaw, kStylusLen, tilt, swing), 0.4);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
     const double tilt = varied ? taskTilt(tilts, std::hypot(x, y)) : 0.0;
-    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005, yaw, kStylusLen, tilt), 0.6);
+    path.to(toolDownSwung(x, y, 0.04, yaw, kStylusLen, tilt, swing), k == 0 ? 1.5 : 0.8);
+    path.to(toolDownSwung(x, y, 0.005, yaw, kStylusLen, tilt, swing), 0.6);
     const double t0 = path.now();
     if (varied) {
       // A force-ramped press: down to the touch, then the force is built up over 0.3-1.5 s.
-      path.to(toolDown(x, y, 0.0, yaw, kStylusLen, tilt), 0.3);
-      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.3, 1.5));
+      path.to(toolDownSwung(x, y, 0.0, yaw, kStylusLen, tilt, swing), 0.3);
+      path.to(toolDownSwung(x, y, -depth, yaw, kStylusLen, tilt, swing), rng.uniform(0.3, 1.5));
     } else {
-      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), 1.0);
+      path.to(toolDownSwung(x, y, -depth, yaw, kStylusLen, tilt, swing), 1.0);
     }
     path.hold(varied ? rng.uniform(0.1, 2.2) : rng.uniform(0.6, 1.4));
-    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), 0.6);
+    path.to(toolDownSwung(x, y, 0.04, yaw, kStylusLen, tilt, swing), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -610,7 +687,9 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   p.group = "task_contact/slide";
   Path path(kHomeQ);
   Rng tilts(mix(seed ^ 0x7117'0002ULL));  // tool tilts from their own generator
+  Rng swings(mix(seed ^ 0x54170002'0000ULL));  // elbow swings from their own generator
   for (int k = 0; k < n; ++k) {
+    const double swing = varied ? swings.uniform(-0.6, 0.6) : 0.0;  // joint 3, the elbow out of the plane
     // A stroke that starts and ends well within reach (0.44 to 0.68 m from the base).
     double x = 0.0, y = 0.0, dx = 0.0, dy = 0.0, len = 0.0;
     do {
@@ -631,21 +710,25 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
     // Varying pressure along the stroke: each quarter ends 1.5-10 mm below the top.
     auto depthAt = [&](int s) { return varied && s > 0 ? rng.uniform(0.0015, 0.01) : depth; };
     if (varied && k % 2 == 0) {
-      path.to(toolDown(x - dx * 0.06, y - dy * 0.06, 0.015, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
+      path.to(toolDownSwung(x - dx * 0.06, y - dy * 0.06, 0.015, yaw, kStylusLen, tilt, swing), k == 0 ? 1.5 : 0.8);
       const double t0 = path.now();
-      path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), rng.uniform(0.25, 0.35));
+      path.to(toolDownSwung(x, y, -depth, yaw, kStylusLen, tilt, swing), rng.uniform(0.25, 0.35));
       const double seg = rng.uniform(0.15, 0.25);
-      for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt), seg);
-      path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt), 0.5);
+      for (int s = 1; s <= 4; ++s)
+        path.to(toolDownSwung(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt, swing),
+                seg);
+      path.to(toolDownSwung(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt, swing), 0.5);
       p.contacts.emplace_back(t0, path.now());
       continue;
     }
-    path.to(toolDown(x, y, 0.04, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 0.8);
-    path.to(toolDown(x, y, 0.005, yaw, kStylusLen, tilt), 0.6);
+    path.to(toolDownSwung(x, y, 0.04, yaw, kStylusLen, tilt, swing), k == 0 ? 1.5 : 0.8);
+    path.to(toolDownSwung(x, y, 0.005, yaw, kStylusLen, tilt, swing), 0.6);
     const double t0 = path.now();
-    path.to(toolDown(x, y, -depth, yaw, kStylusLen, tilt), varied ? rng.uniform(0.3, 1.0) : 0.8);
-    for (int s = 1; s <= 4; ++s) path.to(toolDown(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt), 0.5);
-    path.to(toolDown(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt), 0.6);
+    path.to(toolDownSwung(x, y, -depth, yaw, kStylusLen, tilt, swing), varied ? rng.uniform(0.3, 1.0) : 0.8);
+    for (int s = 1; s <= 4; ++s)
+      path.to(toolDownSwung(x + dx * len * s / 4, y + dy * len * s / 4, -depthAt(s), yaw, kStylusLen, tilt, swing),
+              0.5);
+    path.to(toolDownSwung(x + dx * len, y + dy * len, 0.04, yaw, kStylusLen, tilt, swing), 0.6);
     p.contacts.emplace_back(t0 - 0.2, path.now());
   }
   path.to(kHomeQ, 1.3);
@@ -662,6 +745,7 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
   p.group = "task_contact/push";
   Path path(kHomeQ);
   Rng tilts(mix(seed ^ 0x7117'0003ULL));  // tool tilts from their own generator
+  Rng swings(mix(seed ^ 0x54170003'0000ULL));  // elbow swings from their own generator
   const std::array<Vec3, 3> spots{{{0.53, 0.22, 0}, {0.6, 0.0, 0}, {0.53, -0.22, 0}}};
   for (std::size_t k = 0; k < spots.size(); ++k) {
     BoxSpec b;
@@ -686,18 +770,19 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
     const double back = extent + 0.07, sx = b.pos_m[0] - dx * back, sy = b.pos_m[1] - dy * back;
     const double reach = back - h + push - 0.03;  // the tool ends 4-9 cm past the box's face
     const double tilt = taskTilt(tilts, std::min(std::hypot(sx, sy), std::hypot(sx + dx * reach, sy + dy * reach)));
-    path.to(toolDown(sx, sy, 2 * h + 0.06, yaw, kStylusLen, tilt), k == 0 ? 1.5 : 1.0);
-    path.to(toolDown(sx, sy, 0.015, yaw, kStylusLen, tilt), 0.8);
+    const double swing = swings.uniform(-0.6, 0.6);  // joint 3, the elbow out of the plane
+    path.to(toolDownSwung(sx, sy, 2 * h + 0.06, yaw, kStylusLen, tilt, swing), k == 0 ? 1.5 : 1.0);
+    path.to(toolDownSwung(sx, sy, 0.015, yaw, kStylusLen, tilt, swing), 0.8);
     const double t0 = path.now();
     const double seg = k % 2 == 0 ? rng.uniform(0.25, 0.4) : 0.6;  // faster pushes along the same path
     for (int s = 1; s <= 3; ++s) {
       const double f = reach * s / 3;
-      path.to(toolDown(sx + dx * f, sy + dy * f, 0.015, yaw, kStylusLen, tilt), seg);
+      path.to(toolDownSwung(sx + dx * f, sy + dy * f, 0.015, yaw, kStylusLen, tilt, swing), seg);
     }
     path.hold(0.2);
     const double f = reach;
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw, kStylusLen, tilt), 0.5);
-    path.to(toolDown(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw, kStylusLen, tilt), 0.8);
+    path.to(toolDownSwung(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 0.015, yaw, kStylusLen, tilt, swing), 0.5);
+    path.to(toolDownSwung(sx + dx * (f - 0.03), sy + dy * (f - 0.03), 2 * h + 0.08, yaw, kStylusLen, tilt, swing), 0.8);
     p.contacts.emplace_back(t0, path.now());
   }
   path.to(kHomeQ, 1.3);

@@ -212,21 +212,50 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
 
 // Task contacts are made with the tool tilted up to 0.25 rad from the vertical (joint 6 off the
 // straight-down pose pi - q2 - q4), both ways across the set, the elbow within 2.0 rad.
-TEST(DatasetPlan, TaskToolsAreTiltedBothWaysWithinTheElbowRange) {
-  double lowest = 0.0, highest = 0.0;
+// Task tools are tilted up to 0.25 rad from the vertical, towards or away from the base, and the
+// elbow is swung out of the vertical plane through the base by up to 0.6 rad (joint 3) as a person
+// teaching a 7-DoF arm leaves it. Checked with MuJoCo's own kinematics, not the planner's: at
+// every task waypoint the tool points down and its axis leans only within the vertical plane
+// through the base axis and the tool tip. Before session 8 the elbow was always in that plane
+// (joint 3 at 0), so a press straight down loaded neither joint 1 nor joint 3.
+TEST(DatasetPlan, TaskToolsAreTiltedInTheirPlaneAndTheElbowSwungBothWays) {
+  double lowest_tilt = 0.0, highest_tilt = 0.0, lowest_swing = 0.0, highest_swing = 0.0;
+  std::size_t checked = 0;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, {})) {
-    if (r.group.rfind("task_contact/", 0) != 0) continue;
+    if (r.group.rfind("task_contact/", 0) != 0 || r.role == "reference") continue;
     for (const Waypoint& w : r.scenario.trajectory) {
       if (w.q_rad == kHomeQ) continue;
-      const double tilt = w.q_rad[5] - (std::numbers::pi - w.q_rad[1] - w.q_rad[3]);
-      EXPECT_LE(std::abs(tilt), 0.25 + 1e-12) << r.scenario.name << " t = " << w.t_s;
       EXPECT_LE(w.q_rad[3], 2.0 + 1e-9) << r.scenario.name << " t = " << w.t_s;
-      lowest = std::min(lowest, tilt);
-      highest = std::max(highest, tilt);
+      EXPECT_LE(std::abs(w.q_rad[2]), 0.6) << r.scenario.name << " t = " << w.t_s;
+      lowest_swing = std::min(lowest_swing, w.q_rad[2]);
+      highest_swing = std::max(highest_swing, w.q_rad[2]);
+      Scenario at = r.scenario;  // the arm standing at this waypoint
+      at.trajectory = {Waypoint{0.0, w.q_rad}, Waypoint{1.0, w.q_rad}};
+      at.interactions.clear();
+      at.boxes.clear();
+      at.duration_s = 1.0;
+      Twin twin(at);
+      const Vec3 tip = twin.toolTipPosition();
+      const auto o = twin.readFrame().o;  // (w, x, y, z); the tool points along the flange's z
+      const Vec3 axis{2 * (o[1] * o[3] + o[0] * o[2]), 2 * (o[2] * o[3] - o[0] * o[1]),
+                      1 - 2 * (o[1] * o[1] + o[2] * o[2])};
+      ASSERT_LT(axis[2], -0.95) << r.scenario.name << " t = " << w.t_s << ": the tool does not point down";
+      // Horizontal lean of the tool against the tip's azimuth: along it, never across.
+      const double radial = (axis[0] * tip[0] + axis[1] * tip[1]) / std::hypot(tip[0], tip[1]);
+      const double across = (axis[1] * tip[0] - axis[0] * tip[1]) / std::hypot(tip[0], tip[1]);
+      EXPECT_NEAR(across, 0.0, 1e-3) << r.scenario.name << " t = " << w.t_s;
+      const double tilt = std::asin(std::clamp(-radial, -1.0, 1.0));  // positive: leaning back
+      EXPECT_LE(std::abs(tilt), 0.25 + 1e-3) << r.scenario.name << " t = " << w.t_s;
+      lowest_tilt = std::min(lowest_tilt, tilt);
+      highest_tilt = std::max(highest_tilt, tilt);
+      ++checked;
     }
   }
-  EXPECT_LT(lowest, -0.1);
-  EXPECT_GT(highest, 0.1);
+  EXPECT_GT(checked, 100U);
+  EXPECT_LT(lowest_tilt, -0.1);
+  EXPECT_GT(highest_tilt, 0.1);
+  EXPECT_LT(lowest_swing, -0.3);
+  EXPECT_GT(highest_swing, 0.3);
 }
 
 // A hand on link1 (the base link) is on its surface and pushes tangentially at the force's
