@@ -30,7 +30,7 @@ bool referenceHasTaskContacts(const Recording& reference) {
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
                         std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
-                        bool skip_unlabelled_contact, std::size_t contact_horizon) {
+                        bool skip_unlabelled_contact, std::size_t contact_horizon, std::size_t contact_tail) {
   if (stride == 0) throw InvalidArgument("training windows: stride must be at least 1");
   if (features.rows() + first_sample > recording.frames.size()) {
     throw InvalidArgument("training windows: " + std::to_string(features.rows()) + " feature rows from sample " +
@@ -54,21 +54,28 @@ void appendEventWindows(TrainingSet& set, const Recording& recording, const Feat
     const std::size_t begin = std::max(e.begin, first_sample);
     for (std::size_t s = begin; s < std::min(e.end, end_sample); s += stride) {
       std::optional<ContactClass> label = recording_class;
+      std::size_t from = s;  // the sample whose ground truth labels the window
       if (has_labels || has_events) {
-        const bool in_contact = has_events ? recording.events[s] != 0
-                                           : (recording.labels[s].has_value() && *recording.labels[s] != ContactClass::kNone);
-        if (!in_contact) {
+        const auto in_contact = [&](std::size_t k) {
+          return has_events ? recording.events[k] != 0
+                            : (recording.labels[k].has_value() && *recording.labels[k] != ContactClass::kNone);
+        };
+        // s itself, or in a contact's tail the newest contact sample the window still holds.
+        std::size_t back = 0;
+        while (!in_contact(s - back) && back < contact_tail && back < s) ++back;
+        from = s - back;
+        if (!in_contact(from)) {
           label = ContactClass::kNone;
-        } else if (has_labels && recording.labels[s].has_value()) {
-          label = *recording.labels[s];
+        } else if (has_labels && recording.labels[from].has_value()) {
+          label = *recording.labels[from];
         } else if (has_labels && skip_unlabelled_contact) {
           continue;
         }
       }
       if (!label) continue;
       if (contact_horizon > 0 && (*label == ContactClass::kTaskContact || *label == ContactClass::kControlContact)) {
-        const std::size_t start = run_start.empty() ? e.begin : run_start[s];
-        if (s - start >= contact_horizon) continue;
+        const std::size_t start = run_start.empty() ? e.begin : run_start[from];
+        if (from - start >= contact_horizon) continue;
       }
       set.x.appendRow(features.row(s - first_sample));
       set.y.push_back(toId(*label));

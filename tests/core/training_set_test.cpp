@@ -163,6 +163,49 @@ TEST(TrainingSet, ContactHorizonKeepsTheFirstSamplesOfEachContactRun) {
   EXPECT_EQ(p.sample.back(), 14u);
 }
 
+TEST(TrainingSet, ContactTailLabelsTheWindowsThatStillHoldAContact) {
+  // A tap (control) at 10..13 and a collision at 30..32 followed by its unlabelled rest
+  // (32..34), in one detected event 8..45. Without a tail, the windows past a contact are none;
+  // with a tail of 5 samples, windows ending at 13..17 still hold the tap and are control, those
+  // ending at 34..38 hold the collision's unlabelled rest (labelled as that rest is: the
+  // recording's class, or skipped with skip_unlabelled_contact), and the rest stay none.
+  Recording r = recordingOf(50, "control_contact");
+  r.labels.assign(50, ContactClass::kNone);
+  r.events.assign(50, 0);
+  for (std::size_t i = 10; i < 13; ++i) {
+    r.labels[i] = ContactClass::kControlContact;
+    r.events[i] = 1;
+  }
+  for (std::size_t i = 30; i < 34; ++i) {
+    r.labels[i] = i < 32 ? std::optional<ContactClass>(ContactClass::kCollision) : std::nullopt;
+    r.events[i] = 2;
+  }
+  const std::vector<ContactEvent> events{{8, 45}};
+  TrainingSet plain, tail, tail_skip;
+  appendEventWindows(plain, r, rowsNumbered(50, 0), 0, events, recordingClass(r), 1, 0);
+  appendEventWindows(tail, r, rowsNumbered(50, 0), 0, events, recordingClass(r), 1, 0, false, 0, 5);
+  appendEventWindows(tail_skip, r, rowsNumbered(50, 0), 0, events, recordingClass(r), 1, 0, true, 0, 5);
+  auto labelAt = [](const TrainingSet& t, std::size_t s) -> std::optional<int> {
+    for (std::size_t i = 0; i < t.size(); ++i)
+      if (t.sample[i] == s) return t.y[i];
+    return std::nullopt;
+  };
+  const int none = toId(ContactClass::kNone), control = toId(ContactClass::kControlContact);
+  EXPECT_EQ(plain.count(ContactClass::kControlContact), 5u);  // 10..12 and the rest 32, 33
+  EXPECT_EQ(labelAt(plain, 13), none);
+  for (std::size_t s = 10; s < 18; ++s) EXPECT_EQ(labelAt(tail, s), control) << s;
+  EXPECT_EQ(labelAt(tail, 18), none);  // the tap's last sample (12) is 6 samples back
+  EXPECT_EQ(labelAt(tail, 9), none);   // nothing before the tap
+  EXPECT_EQ(labelAt(tail, 31), toId(ContactClass::kCollision));
+  for (std::size_t s = 34; s < 39; ++s) {
+    EXPECT_EQ(labelAt(tail, s), control) << s;  // the recording's class, as the rest itself
+    EXPECT_EQ(labelAt(tail_skip, s), std::nullopt) << s;
+  }
+  EXPECT_EQ(labelAt(tail, 39), none);
+  EXPECT_EQ(tail.size(), plain.size());  // every sample of the event gives one window
+  EXPECT_EQ(tail.count(ContactClass::kControlContact), plain.count(ContactClass::kControlContact) + 10u);
+}
+
 TEST(TrainingSet, RejectsZeroStrideAndMismatchedFeatures) {
   const Recording r = recordingOf(10, "collision");
   TrainingSet set;

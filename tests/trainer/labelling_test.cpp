@@ -98,6 +98,50 @@ TEST(Labelling, StrideThinsTheWindowsOfAnEvent) {
   EXPECT_LE(sparse.set.size(), dense.set.size() / 5 + events);
 }
 
+// With contact tails, the windows of an event past its true contact that still hold contact
+// samples take the contact's label instead of none; every other window keeps its label, and
+// the set has the same rows. The synthetic contacts end where their signal ends; here the
+// ground truth of the control recording ends 20 samples earlier, as a tap's does while the arm
+// still rings.
+TEST(Labelling, ContactTailsRelabelOnlyTheNoneWindowsThatStillHoldAContact) {
+  Fixture f(DetectionMethod::kTbm);
+  f.config.stride = 1;
+  for (auto& nr : f.recs) {
+    if (nr.name != "task_0_control") continue;
+    Recording& r = nr.recording;
+    for (std::size_t s = 0; s + 1 < r.events.size(); ++s) {
+      if (r.events[s] == 0 || r.events[s + 1] != 0) continue;  // s: the last sample of a contact
+      for (std::size_t k = 0; k < 20 && k <= s; ++k) {
+        r.events[s - k] = 0;
+        r.labels[s - k] = ContactClass::kNone;
+      }
+    }
+  }
+  const Labelling plain = labelRecordings(f.inputs, f.config);
+  f.config.label_contact_tails = true;
+  const Labelling tails = labelRecordings(f.inputs, f.config);
+  ASSERT_EQ(tails.set.size(), plain.set.size());
+  const std::size_t n = f.config.features.window;
+  std::size_t relabelled = 0;
+  for (std::size_t row = 0; row < plain.set.size(); ++row) {
+    ASSERT_EQ(tails.set.sample[row], plain.set.sample[row]);
+    const Recording& r = *f.inputs[plain.set.group[row]].recording;
+    const std::size_t s = plain.set.sample[row];
+    int expected = plain.set.y[row];
+    if (expected == toId(ContactClass::kNone) && !inTrueContact(r, s)) {
+      // The newest contact sample among the window's other n - 1 samples, if any.
+      for (std::size_t back = 1; back < n && back <= s; ++back) {
+        if (!inTrueContact(r, s - back)) continue;
+        expected = toId(r.labels[s - back].value_or(*recordingClass(r)));
+        break;
+      }
+    }
+    EXPECT_EQ(tails.set.y[row], expected) << f.inputs[plain.set.group[row]].name << " sample " << s;
+    if (tails.set.y[row] != plain.set.y[row]) ++relabelled;
+  }
+  EXPECT_GT(relabelled, 0u);
+}
+
 TEST(Labelling, ContactHorizonLimitsTaskAndControlWindowsOnly) {
   Fixture f(DetectionMethod::kTbm);
   f.config.stride = 1;

@@ -555,7 +555,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
                  "log2_gamma": [-7, -3], "seed": 77, "threads": 2, "split": "train"})");
   const CliRun r = reg("train --recordings " + recs.string() + " --spec " + spec.string() +
                        " --folds 3 --split all --dbm-threshold-factor 0.5 --dbm-none-factor 1"
-                       " --dbm-repeatability-scales false --quiet");
+                       " --dbm-repeatability-scales false --label-contact-tails true --quiet");
   ASSERT_EQ(r.exit_code, 0) << where(r);
   EXPECT_NE(r.out.find("3-fold CV"), std::string::npos) << r.out;
 
@@ -572,6 +572,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   EXPECT_EQ(s["dbm_threshold_factor"], 0.5);
   EXPECT_EQ(s["dbm_none_factor"], 1.0);
   EXPECT_EQ(s["dbm_repeatability_scales"], false);
+  EXPECT_EQ(s["label_contact_tails"], true);
   EXPECT_EQ(s["classifier_input"], "sensors");
   ASSERT_TRUE(db.model(1));
   EXPECT_EQ(json::parse(db.model(1)->metrics_json)["cv"]["grouped"]["folds"], 3);

@@ -37,6 +37,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(d.log2_gamma.size(), 6u);
   EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
+  EXPECT_FALSE(d.label_contact_tails);      // SPEC §6: a window's newest sample labels it
   EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
   EXPECT_FALSE(d.dbm_repeatability_scales);                  // SPEC §5: the free-air spread
   EXPECT_EQ(d.dbm_relative_tolerance, 0.0);                  // SPEC §5: the distance as defined
@@ -45,6 +46,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   s.classifier_input = ClassifierInput::kDeviation;
   s.train_unlabelled_contact = false;
   s.contact_horizon_s = 0.5;
+  s.label_contact_tails = true;
   s.dbm_threshold_factor = 0.5;
   s.dbm_repeatability_scales = true;
   s.dbm_relative_tolerance = 0.1;
@@ -57,6 +59,7 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_EQ(back.auto_activate_margin, 0.01);
   EXPECT_FALSE(back.train_unlabelled_contact);
   EXPECT_EQ(back.contact_horizon_s, 0.5);
+  EXPECT_TRUE(back.label_contact_tails);
   EXPECT_EQ(back.dbm_threshold_factor, 0.5);
   EXPECT_TRUE(back.dbm_repeatability_scales);
   EXPECT_EQ(back.dbm_relative_tolerance, 0.1);
@@ -77,6 +80,8 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_NE(message(R"({"log2_gamma": []})").find("log2_gamma grid is empty"), std::string::npos);
   EXPECT_NE(message(R"({"window": 2})").find("window"), std::string::npos);
   EXPECT_NE(message(R"({"train_unlabelled_contact": 1})").find("$.train_unlabelled_contact: expected true or false"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"label_contact_tails": "no"})").find("$.label_contact_tails: expected true or false"),
             std::string::npos);
   EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
   EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);

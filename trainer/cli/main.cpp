@@ -64,6 +64,12 @@ int main(int argc, char** argv) {
       train->add_option("--contact-horizon", to.spec.contact_horizon_s,
                         "Task and control windows only from the first S seconds of each contact (0 = the whole event)")
           ->capture_default_str();
+  auto* tails_opt =
+      train
+          ->add_option("--label-contact-tails", to.spec.label_contact_tails,
+                       "Windows just past a contact that still hold it take its label, not none (false = SPEC) "
+                       "(true/false)")
+          ->capture_default_str();
   auto* dbm_factor_opt =
       train->add_option("--dbm-threshold-factor", to.spec.dbm_threshold_factor,
                         "DBM online threshold as a multiple of the mean distance at the training changepoints (1 = SPEC)")
@@ -186,6 +192,7 @@ int main(int argc, char** argv) {
         if (balance_opt->count()) merged.balance_classes = to.spec.balance_classes;
         if (unlabelled_opt->count()) merged.train_unlabelled_contact = to.spec.train_unlabelled_contact;
         if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
+        if (tails_opt->count()) merged.label_contact_tails = to.spec.label_contact_tails;
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
         if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
         if (rep_scales_opt->count()) merged.dbm_repeatability_scales = to.spec.dbm_repeatability_scales;

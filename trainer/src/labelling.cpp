@@ -254,9 +254,11 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
               : extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
+      // The tail: the rest of a window past its newest sample.
+      const std::size_t tail = config.label_contact_tails ? fc.window - 1 : 0;
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
-                         !config.train_unlabelled_contact, horizon);
-      appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i);
+                         !config.train_unlabelled_contact, horizon, tail);
+      appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i, false, 0, tail);
       if (dbm && taskAwareReference(in)) {
         // Against a reference with the task's contacts those contacts are normal execution:
         // for the DBM classifier they are `none` (HYBRID then calls them task contact).

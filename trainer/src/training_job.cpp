@@ -260,6 +260,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.dbm_relative_tolerance = spec.dbm_relative_tolerance;
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
+  lc.label_contact_tails = spec.label_contact_tails;
   lc.classifier_input = spec.classifier_input;
   lc.threads = spec.threads;
   if (!spec.reviewed_segments_csv.empty()) lc.reviewed = parseSegmentsCsv(spec.reviewed_segments_csv, "reviewed segments");
@@ -381,6 +382,9 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.classifier_input = *c;
     } else if (key == "contact_horizon_s") {
       s.contact_horizon_s = getNumber(v, path);
+    } else if (key == "label_contact_tails") {
+      if (!v.is_boolean()) specError(path, "expected true or false");
+      s.label_contact_tails = v.get<bool>();
     } else if (key == "stride") {
       s.stride = getCount(v, path);
     } else if (key == "balance_classes") {
@@ -444,6 +448,7 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"dbm_relative_tolerance", s.dbm_relative_tolerance},
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
+            {"label_contact_tails", s.label_contact_tails},
             {"classifier_input", std::string(toString(s.classifier_input))},
             {"stride", s.stride},
             {"balance_classes", s.balance_classes},

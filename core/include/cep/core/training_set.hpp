@@ -56,10 +56,16 @@ bool referenceHasTaskContacts(const Recording& reference);
 /// samples with the same ground-truth event id and label (without ground truth, the detected
 /// event's start), so a hand contact that begins during a task contact has its own start.
 /// `none` and `collision` windows are not limited.
+/// With `contact_tail` > 0 [samples] (beyond SPEC §6, whose windows take the label of their
+/// newest sample), a window whose newest sample is past a true contact, but which still holds
+/// one of that contact's samples among its last `contact_tail` samples, is labelled as that
+/// newest contact sample would be, instead of `none`: the windows just after a tap still show
+/// the tap, and at run time the detector's hold keeps classifying them.
 /// Throws InvalidArgument on stride 0 or a feature matrix that does not fit the recording.
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,
                         std::size_t first_sample, std::span<const ContactEvent> events,
                         std::optional<ContactClass> recording_class, std::size_t stride, std::size_t group,
-                        bool skip_unlabelled_contact = false, std::size_t contact_horizon = 0);
+                        bool skip_unlabelled_contact = false, std::size_t contact_horizon = 0,
+                        std::size_t contact_tail = 0);
 
 }  // namespace cep

@@ -79,6 +79,12 @@ struct LabellingConfig {
   /// long steady presses and pushes weighs the classifier towards their middle. docs/training.md
   /// has the measured effect.
   double contact_horizon_s = 0.0;
+  /// Label the windows just past a true contact that still hold its samples (within the window
+  /// length) as that contact, not `none` (false: SPEC §6, a window takes its newest sample's
+  /// label). A tap of 0.05-0.2 s is over before most windows that show it end, and the
+  /// detector's hold keeps classifying those windows at run time. docs/training.md has the
+  /// measured effect.
+  bool label_contact_tails = false;
   /// DBM: compute the windows from the recordings (kSensors, SPEC §4) or from their deviation
   /// from the reference run (kDeviation, deviationRecording). A recording without a reference
   /// has no DBM windows either way.

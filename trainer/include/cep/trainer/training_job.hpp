@@ -45,6 +45,7 @@ struct TrainingSpec {
   double dbm_relative_tolerance = 0.0;    ///< see LabellingConfig::dbm_relative_tolerance (0: SPEC §5)
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
+  bool label_contact_tails = false;      ///< see LabellingConfig::label_contact_tails (false: SPEC §6)
   /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
   /// run (see ClassifierInput; default kSensors, the thesis). Stored in the model artifact.
   ClassifierInput classifier_input = ClassifierInput::kSensors;
