@@ -184,8 +184,11 @@ Joints toolDownSwung(double x, double y, double z, double yaw, double tool_len, 
   }
   if (norm(residual(q)) > 1e-7)
     throw InvalidArgument("dataset: no arm pose with the elbow swung out for this tool point");
-  for (std::size_t i = 1; i < kJointCount; i += 2)
-    if (std::abs(q[i]) > 2.05) throw InvalidArgument("dataset: a swung-out arm pose bends a joint past its limit");
+  for (std::size_t i = 0; i < kJointCount; ++i) {
+    // Joints 2, 4, 6: ±120° less a margin (2.05 rad); joints 1, 3, 5, 7: ±170° less a margin.
+    if (std::abs(q[i]) > (i % 2 == 1 ? 2.05 : 2.9))
+      throw InvalidArgument("dataset: a swung-out arm pose turns joint " + std::to_string(i + 1) + " past its limit");
+  }
   return q;
 }
 

@@ -254,7 +254,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
               : extractFeatures(r, fc, config.channels);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
-      // The tail: the rest of a window past its newest sample.
+      // Contact tails: a window holds window - 1 samples before its newest.
       const std::size_t tail = config.label_contact_tails ? fc.window - 1 : 0;
       appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
                          !config.train_unlabelled_contact, horizon, tail);
