@@ -435,6 +435,21 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
     EXPECT_LE(two, 1.0);
     EXPECT_NE(b.out.find("task vs human contact at onset + 300 ms:"), std::string::npos) << b.out;
   }
+  // Control vs collision as the stop decision: a collision called collision is right in both
+  // readings, a control event called control is right here too (and one called task or none).
+  {
+    ASSERT_TRUE(fj["events"].contains("control_contact") && fj["events"].contains("collision")) << fj.dump();
+    ASSERT_TRUE(fj.contains("decision_control_vs_collision_balanced")) << fj.dump();
+    const auto& ctl = fj["events"]["control_contact"];
+    const auto& col = fj["events"]["collision"];
+    const double four = (ctl["decision_verdict_correct"].get<double>() / ctl["total"].get<double>() +
+                         col["decision_verdict_correct"].get<double>() / col["total"].get<double>()) /
+                        2.0;
+    const double stop = fj["decision_control_vs_collision_balanced"].get<double>();
+    EXPECT_GE(stop, four - 1e-12);
+    EXPECT_LE(stop, 1.0);
+    EXPECT_NE(b.out.find("control vs collision at onset + 300 ms:"), std::string::npos) << b.out;
+  }
   // The vote mode of the event filter runs; an unknown mode is refused by the parser.
   const CliRun vote = reg("evaluate 1 --split all --filter-mode vote");
   ASSERT_EQ(vote.exit_code, 0) << where(vote);

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Issue #3 acceptance 3 over several dataset seeds, with the product's own commands: for each
-# seed, record the paper set, find the best single-threshold rule (task vs control, in-sample and
-# from the train split scored on the test split), train a model with the given trainer options
-# and replay the test split through the pipeline. One line per seed, then the means.
+# seed, record the paper set, find the best single-threshold rules (task vs control, in-sample and
+# from the train split scored on the test split; control vs collision in-sample), train a model
+# with the given trainer options and replay the test split through the pipeline. One line per
+# seed, then the means.
 #
 #   tools/exploration/seeds.sh [--seeds "2026 7 11 13"] [--eval "--filter 1"] -- TRAIN OPTIONS...
 #   e.g. tools/exploration/seeds.sh --eval "--filter 1" -- --method hybrid --tbm-k 5 \
@@ -28,25 +29,31 @@ done
 mkdir -p "$WORK"
 rows="$WORK/rows.txt"
 : > "$rows"
-printf '| seed | rule in-sample | rule train -> test | pipeline four-class | task vs human | false stops | missed collisions |\n|---|---|---|---|---|---|---|\n'
+printf '| seed | rule in-sample | rule train -> test | pipeline four-class | task vs human | false stops | missed collisions | control vs collision: rule in-sample, pipeline |\n|---|---|---|---|---|---|---|---|\n'
 for s in $SEEDS; do
   data="$WORK/paper_$s"
   [[ -f "$data/manifest.json" ]] || "$BIN/cep-sim" dataset paper --out "$data" --seed "$s" > /dev/null
   sep="$("$BIN/cep" separability --recordings "$data" 2> /dev/null)"
   insample="$(awk -F'|' '/best rule, in-sample/ {gsub(/[ %]/, "", $4); print $4; exit}' <<< "$sep")"
   heldout="$(awk -F'|' '/split train, scored on split test/ {split($4, a, "%"); gsub(/ /, "", a[1]); print a[1]; exit}' <<< "$sep")"
+  # Control vs collision: the best rule on window features only (the event-wide descriptors are
+  # not known at decision time).
+  sep_cc="$("$BIN/cep" separability --recordings "$data" --classes control_contact,collision 2> /dev/null)"
+  cc_rule="$(awk -F'|' '/best rule, in-sample/ {gsub(/[ %]/, "", $4); print $4; exit}' <<< "$sep_cc")"
   db="$WORK/model_$s.db"
   rm -f "$db" "$db"-*
   "$BIN/cep-trainer" --registry "$db" train --recordings "$data" --quiet "$@" > "$WORK/train_$s.log"
   # shellcheck disable=SC2086
   "$BIN/cep-trainer" --registry "$db" evaluate 1 --json "$WORK/eval_$s.json" $EVAL > "$WORK/eval_$s.txt"
-  python3 - "$WORK/eval_$s.json" "$s" "$insample" "$heldout" "$rows" <<'PY'
+  python3 - "$WORK/eval_$s.json" "$s" "$insample" "$heldout" "$rows" "$cc_rule" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
 four = 100 * j["decision_verdict_correct_task_control_balanced"]
 tvh = 100 * j["decision_task_vs_human_balanced"]
-row = (sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), four, tvh, j["false_stops"], j["missed_collisions"])
-print("| %s | %.1f %% | %.1f %% | %.1f %% | %.1f %% | %d | %d |" % row)
+cvc = 100 * j["decision_control_vs_collision_balanced"]
+row = (sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), four, tvh, j["false_stops"], j["missed_collisions"],
+       float(sys.argv[6]), cvc)
+print("| %s | %.1f %% | %.1f %% | %.1f %% | %.1f %% | %d | %d | %.1f %%, %.1f %% |" % row)
 with open(sys.argv[5], "a") as f:
     f.write(" ".join(str(x) for x in row) + "\n")
 PY
@@ -56,6 +63,6 @@ import sys
 rows = [l.split() for l in open(sys.argv[1]) if l.strip()]
 n = len(rows)
 mean = lambda i: sum(float(r[i]) for r in rows) / n
-print("| mean of %d | %.1f %% | %.1f %% | %.1f %% | %.1f %% | %.1f | %d in all |" % (
-    n, mean(1), mean(2), mean(3), mean(4), mean(5), sum(int(r[6]) for r in rows)))
+print("| mean of %d | %.1f %% | %.1f %% | %.1f %% | %.1f %% | %.1f | %d in all | %.1f %%, %.1f %% |" % (
+    n, mean(1), mean(2), mean(3), mean(4), mean(5), sum(int(r[6]) for r in rows), mean(7), mean(8)))
 PY

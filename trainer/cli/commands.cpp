@@ -447,6 +447,30 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
       j["decision_task_vs_human_balanced"] = balanced;
     }
   }
+  // And the other rule question, control contact or collision, as the stop decision: a collision
+  // is right if called collision, a control event if not (any verdict but collision: the robot
+  // does not stop; the four-class line counts a control event called task or none as wrong).
+  {
+    std::size_t control_ok = 0, control_n = 0, collision_ok = 0, collision_n = 0;
+    for (const auto& e : all.events) {
+      if (e.truth == ContactClass::kControlContact) {
+        ++control_n;
+        control_ok += e.decision_verdict != ContactClass::kCollision ? 1 : 0;
+      } else if (e.truth == ContactClass::kCollision) {
+        ++collision_n;
+        collision_ok += e.decision_verdict == ContactClass::kCollision ? 1 : 0;
+      }
+    }
+    if (control_n > 0 && collision_n > 0) {
+      const double balanced = (static_cast<double>(control_ok) / static_cast<double>(control_n) +
+                               static_cast<double>(collision_ok) / static_cast<double>(collision_n)) /
+                              2.0;
+      out << "  control vs collision at onset + 300 ms: control_contact (not collision) " << control_ok << '/'
+          << control_n << " collision " << collision_ok << '/' << collision_n << "; balanced " << percent(balanced)
+          << '\n';
+      j["decision_control_vs_collision_balanced"] = balanced;
+    }
+  }
   out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
   out << "  median latency (onset > 1 N to first correct verdict / stop):";
   for (const auto& [name, e] : j["events"].items()) {
