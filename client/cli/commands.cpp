@@ -147,6 +147,10 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
   std::vector<ContactEvent> events;
   std::vector<bool> flags;
   std::vector<double> distance;
+  std::vector<std::array<double, kDistanceDimCount>> terms;  // --terms: per dimension
+  if (method == "tbm" && o.terms)
+    throw InvalidArgument("detect --terms needs the DBM (--method dbm): TBM has no distance");
+  if (o.terms && !o.flags_out) throw InvalidArgument("detect --terms needs --flags-out (the CSV the terms go into)");
   if (method == "tbm") {
     std::optional<ThresholdDetector> tbm;
     if (artifact && artifact->tbm) {
@@ -171,6 +175,13 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
       dbm.emplace(channels, DistanceDetector::fitScales(scale_runs, channels), 0.0);
     }
     distance = dbm->distances(rec, *reference);
+    if (o.terms) {
+      const std::size_t last = reference->frames.size() - 1;  // distances() has checked it is not empty
+      terms.reserve(rec.frames.size());
+      for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+        terms.push_back(dbm->terms(rec.frames[i], reference->frames[std::min(i, last)]));
+      }
+    }
     if (o.contacts) {
       // Offline labelling (thesis §2.2.2): K = 2 * contacts changepoints enclose the events.
       const ChangepointResult cps = findChangepoints(distance, 2 * *o.contacts);
@@ -197,8 +208,14 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
   writeEvents(out, rec, events);
   if (o.flags_out) {
     std::ofstream f = openOut(*o.flags_out);
-    std::string line = distance.empty() ? "t,flag\n" : "t,flag,distance\n";
-    f << line;
+    std::string line = distance.empty() ? "t,flag" : "t,flag,distance";
+    if (!terms.empty()) {
+      for (std::string_view name : kDistanceDimNames) {
+        line += ",d_";
+        line += name;
+      }
+    }
+    f << line << '\n';
     for (std::size_t i = 0; i < rec.frames.size(); ++i) {
       line.clear();
       appendShortest(line, rec.frames[i].t);
@@ -206,6 +223,12 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
       if (!distance.empty()) {
         line += ',';
         appendShortest(line, distance[i]);
+      }
+      if (!terms.empty()) {
+        for (double v : terms[i]) {
+          line += ',';
+          appendShortest(line, v);
+        }
       }
       f << line << '\n';
     }

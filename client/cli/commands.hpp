@@ -41,6 +41,7 @@ struct DetectOptions {
   std::size_t merge_gap = 50;
   std::optional<std::size_t> contacts;              ///< DBM offline labelling with K = 2*contacts changepoints
   std::optional<std::filesystem::path> flags_out;   ///< per-sample flags CSV
+  bool terms = false;  ///< DBM: the flags CSV also holds the distance's term per dimension (d_px, ...)
 };
 /// `cep detect`: contact events of a recording (CSV on stdout: event,begin,end,t_begin,t_end,duration_s).
 int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log);

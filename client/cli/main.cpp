@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
   auto* contacts_opt = detect->add_option(
       "--contacts", contacts, "DBM offline labelling: number of contacts (K = 2*contacts changepoints)");
   detect->add_option("--flags-out", flags_out, "Write per-sample t,flag[,distance] CSV here");
+  detect->add_flag("--terms", dopt.terms,
+                   "DBM: add the distance's term of every dimension to the --flags-out CSV (d_px ... d_q7)");
 
   std::string inspect_model;
   auto* inspect = app.add_subcommand("inspect", "Show what is in a model artifact");

@@ -184,13 +184,12 @@ std::array<double, kDistanceDimCount> DistanceDetector::fitRepeatabilityScales(
   return scales;
 }
 
-double DistanceDetector::distance(const Frame& x, const Frame& reference) const noexcept {
+void DistanceDetector::fillTerms(const Frame& x, const Frame& reference, double* term) const noexcept {
   const double o_sign = quatDot(x.o, reference.o) < 0.0 ? -1.0 : 1.0;
   const auto a = gather(x, 1.0);
   const auto b = gather(reference, o_sign);
   // Fixed-length loops the compiler vectorises; absent dimensions are masked (not multiplied
-  // by 0) so that whatever they hold cannot leak in; four partial sums break the add chain.
-  std::array<double, 28> term{};
+  // by 0) so that whatever they hold cannot leak in.
   for (std::size_t k = 0; k < kDistanceDimCount; ++k) {
     const double r = present_[k] ? std::abs(a[k] - b[k]) * inv_scale_[k] : 0.0;
     term[k] = r * std::sqrt(r);  // r^1.5
@@ -203,11 +202,24 @@ double DistanceDetector::distance(const Frame& x, const Frame& reference) const 
       term[k] = r * std::sqrt(r);
     }
   }
+}
+
+double DistanceDetector::distance(const Frame& x, const Frame& reference) const noexcept {
+  std::array<double, kDistanceDimCount + 1> term{};  // the dimensions and a zero pad
+  static_assert(term.size() % 4 == 0);
+  fillTerms(x, reference, term.data());
+  // Four partial sums break the add chain.
   double part[4] = {0.0, 0.0, 0.0, 0.0};
   for (std::size_t k = 0; k < term.size(); k += 4) {
     for (std::size_t j = 0; j < 4; ++j) part[j] += term[k + j];
   }
   return (part[0] + part[1]) + (part[2] + part[3]);
+}
+
+std::array<double, kDistanceDimCount> DistanceDetector::terms(const Frame& x, const Frame& reference) const noexcept {
+  std::array<double, kDistanceDimCount> term{};
+  fillTerms(x, reference, term.data());
+  return term;
 }
 
 std::vector<double> DistanceDetector::distances(const Recording& execution, const Recording& reference) const {

@@ -996,29 +996,39 @@ struct PaintingPath {
   static Joints paintingStart() { return toolDown(0.38, 0.0, 0.42, 0.0, kRollerLen); }
 };
 
-// Two radial strokes at y = +-kStrokeY from x = kStrokeX0 to kStrokeX1, the roller axis across
-// the stroke (q7 = pi/2); between them a free-air move through an outer via point.
+// Two radial strokes, on the rays through (kStrokeX0..kStrokeX1, +-kStrokeY)'s middle, from the
+// radius of (kStrokeX0, kStrokeY) out to that of (kStrokeX1, kStrokeY); the roller's axle is
+// across the stroke (q7 = pi/2 keeps it normal to the arm's plane, which holds the stroke), so the
+// roller rolls. Between them a free-air move through an outer via point.
 constexpr double kStrokeY = 0.25, kStrokeX0 = 0.40, kStrokeX1 = 0.65;
 constexpr Vec3 kPaintVia{0.72, 0.0, 0.22};
+
+/// Azimuth of the stroke on the side y = side * kStrokeY [rad].
+double strokeAzimuth(double side) {
+  return std::atan2(side * kStrokeY, 0.5 * (kStrokeX0 + kStrokeX1));
+}
 
 PaintingPath paintingPath(double depth) {
   PaintingPath p;
   Path& path = p.path;
   auto down = [](double x, double y, double z) { return toolDown(x, y, z, kPi / 2, kRollerLen); };
-  auto stroke = [&](double y, double lead) {
-    path.to(down(kStrokeX0, y, 0.08), lead);
-    path.to(down(kStrokeX0, y, 0.004), 0.7);
+  const double r0 = std::hypot(kStrokeX0, kStrokeY), r1 = std::hypot(kStrokeX1, kStrokeY);
+  auto stroke = [&](double side, double lead) {
+    const double az = strokeAzimuth(side);
+    auto at = [&](double r, double z) { return down(r * std::cos(az), r * std::sin(az), z); };
+    path.to(at(r0, 0.08), lead);
+    path.to(at(r0, 0.004), 0.7);
     const double t0 = path.now();
-    path.to(down(kStrokeX0, y, -depth), 0.5);
-    for (int s = 1; s <= 4; ++s) path.to(down(kStrokeX0 + (kStrokeX1 - kStrokeX0) * s / 4, y, -depth), 0.6);
-    path.to(down(kStrokeX1, y, 0.08), 0.6);
+    path.to(at(r0, -depth), 0.5);
+    for (int s = 1; s <= 4; ++s) path.to(at(r0 + (r1 - r0) * s / 4, -depth), 0.6);
+    path.to(at(r1, 0.08), 0.6);
     return Interval{t0 - 0.2, path.now()};
   };
-  p.stroke1 = stroke(kStrokeY, 1.6);
+  p.stroke1 = stroke(1.0, 1.6);
   path.to(down(kPaintVia[0], kPaintVia[1], kPaintVia[2]), 1.3);
   p.via_t = path.now();
   path.to(down(kStrokeX0 + 0.02, -0.08, 0.15), 1.2);
-  p.stroke2 = stroke(-kStrokeY, 0.8);
+  p.stroke2 = stroke(-1.0, 0.8);
   path.to(PaintingPath::paintingStart(), 1.6);
   return p;
 }
@@ -1075,7 +1085,10 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
     p.s.model_seed = mix(seed + 1);  // one session: the reference's robot model
     p.s.reference = "painting_reference";
     p.group = kinds[type];
-    const PaintingPath pp = paintingPath(rng.uniform(0.004, 0.008));
+    // Every trial replays the taught strokes of the reference (6 mm into the table); the table is
+    // bolted where it was, its top within ±0.2 mm, as for the paper set's task references.
+    const PaintingPath pp = paintingPath(0.006);
+    p.s.table.center_m[2] += rng.uniform(-0.0002, 0.0002);
     finish(p.s, pp.path);
     p.contacts = {pp.stroke1, pp.stroke2};
     if (type == 1) {
@@ -1113,8 +1126,9 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
       if (trial % 2 == 0) {
         // During a stroke: the dummy's arm hangs onto the stroke path, its lowest point 5 mm
         // above the table; the roller runs into it.
-        const double y = (trial % 4 == 0 ? kStrokeY : -kStrokeY) + rng.uniform(-0.02, 0.02);
+        const double off = rng.uniform(-0.02, 0.02);  // across the stroke
         const double x = rng.uniform(0.56, 0.60);
+        const double y = x * std::tan(strokeAzimuth(trial % 4 == 0 ? 1.0 : -1.0)) + off;
         d.yaw_rad = wrapAngle(std::atan2(y, x) + kPi / 2);  // head away from the robot
         d.pos_m = {x, y, 0.005 + 0.05 + 0.30};
         d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;

@@ -2,6 +2,7 @@
 
 #include <mujoco/mujoco.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <locale>
@@ -34,6 +35,8 @@ constexpr std::array<LinkGeometry, kJointCount> kLinks = {{
 constexpr Joints kArmature{0.20, 0.20, 0.10, 0.10, 0.05, 0.02, 0.02};  // reflected rotor inertia [kg m^2]
 constexpr Joints kJointDamping{0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05};    // modelled viscous damping [N m s/rad]
 constexpr double kGripperLength = 0.07;                                // flange to the gripper's tool mount [m]
+constexpr double kRollerSleeveMass = 0.05;                             // paint roller sleeve, turning on its axle [kg]
+constexpr double kRollerAxleDamping = 5e-4;                            // its bearing [N·m·s/rad]
 constexpr double kGripperRadius = 0.045;                               // [m]
 constexpr double kTissueReferenceMass = 4.0;  // effective robot mass at a dummy contact, for solref [kg]
 // The tissue's impedance (solimp) grows from 0.01 at the first touch to 0.95 at 8 mm of
@@ -54,7 +57,9 @@ void writeInertial(std::ostream& o, double mass, double cx, double cy, double cz
     << ixy << ' ' << iz << "\"/>\n";
 }
 
-void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e) {
+// `turning_sleeve`: a roller's sleeve turns on its axle (the plant); false: the tool is one rigid
+// payload, as a controller's dynamics model knows it.
+void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e, bool turning_sleeve) {
   const ToolParams& tool = s.robot_params.tool;
   const double len = tool.length_m;
   if (tool.kind == ToolKind::kNone) {
@@ -66,7 +71,10 @@ void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e) {
   o << "<body name=\"tool\" pos=\"0 0 0\">\n";
   const Vec3& c = tool.com_m;
   const Vec3& dc = e.payload_com_offset_m;
-  writeInertial(o, tool.mass_kg * e.payload_mass_scale, c[0] + dc[0], c[1] + dc[1], c[2] + dc[2], 0.02,
+  // A roller's sleeve turns on its axle (body tool_roller); the rest of the tool's mass is here.
+  const double sleeve =
+      tool.kind == ToolKind::kRoller && turning_sleeve ? std::min(kRollerSleeveMass, 0.5 * tool.mass_kg) : 0.0;
+  writeInertial(o, (tool.mass_kg - sleeve) * e.payload_mass_scale, c[0] + dc[0], c[1] + dc[1], c[2] + dc[2], 0.02,
                 len - kGripperLength);
   const char* cls = " contype=\"1\" conaffinity=\"2\" condim=\"4\"";
   if (tool.kind == ToolKind::kStylus) {
@@ -75,11 +83,23 @@ void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e) {
     o << "<geom name=\"tool_tip_geom\" type=\"sphere\" pos=\"0 0 " << len - 0.012 << "\" size=\"0.012\" mass=\"0\""
       << cls << "/>\n";
   } else {
+    // Paint roller: a handle and a sleeve of radius r on an axle along the tool's x. The sleeve
+    // is a capsule (MuJoCo's capsule-box collision keeps a line contact steady where a cylinder's
+    // single contact point jumps along the axle). In the plant it turns freely on its bearing, so
+    // along a stroke it rolls, as a paint roller does, instead of being dragged with sliding
+    // friction; a dynamics model (turning_sleeve false) knows the tool as one rigid payload.
     const double r = 0.03;
     o << "<geom name=\"tool_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperLength << " 0 0 " << len - r
       << "\" size=\"0.01\" mass=\"0\"" << cls << "/>\n";
-    o << "<geom name=\"tool_tip_geom\" type=\"cylinder\" pos=\"0 0 " << len - r << "\" zaxis=\"1 0 0\" size=\"" << r
-      << " 0.06\" mass=\"0\"" << cls << "/>\n";
+    o << "<body name=\"tool_roller\" pos=\"0 0 " << len - r << "\">\n";
+    if (turning_sleeve) {
+      const double ix = sleeve * r * r / 2.0, iyz = sleeve * (3.0 * r * r + 0.12 * 0.12) / 12.0;
+      o << "<joint name=\"roller_axle\" type=\"hinge\" axis=\"1 0 0\" damping=\"" << kRollerAxleDamping << "\"/>\n"
+        << "<inertial pos=\"0 0 0\" mass=\"" << sleeve * e.payload_mass_scale << "\" diaginertia=\"" << ix << ' ' << iyz
+        << ' ' << iyz << "\"/>\n";
+    }
+    o << "<geom name=\"tool_tip_geom\" type=\"capsule\" fromto=\"-0.045 0 0 0.045 0 0\" size=\"" << r << "\" mass=\"0\""
+      << cls << "/>\n</body>\n";
   }
   o << "<site name=\"tool_tip\" pos=\"0 0 " << len << "\" size=\"0.005\"/>\n";
   o << "</body>\n";
@@ -180,7 +200,7 @@ std::string buildMjcf(const Scenario& s, const MjcfOptions& options) {
   o << "<site name=\"ft_site\" pos=\"0 0 0\" size=\"0.01\"/>\n"
     << "<geom name=\"gripper_geom\" type=\"capsule\" fromto=\"0 0 0.015 0 0 " << kGripperLength - 0.015 << "\" size=\""
     << kGripperRadius << "\" mass=\"0\" contype=\"1\" conaffinity=\"2\" condim=\"4\"/>\n";
-  writeTool(o, s, e);
+  writeTool(o, s, e, options.with_world);
   o << "</body>\n";
   for (std::size_t i = 0; i < kJointCount; ++i) o << "</body>\n";
   if (options.with_world) writeWorld(o, s);

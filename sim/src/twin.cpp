@@ -142,12 +142,12 @@ struct Twin::Impl {
     ft_force_adr = m->sensor_adr[requireId(m, mjOBJ_SENSOR, "ft_force")];
     ft_torque_adr = m->sensor_adr[requireId(m, mjOBJ_SENSOR, "ft_torque")];
 
-    // Who owns each geom: the arm (link1..7, gripper, tool), the task world, the dummy.
+    // Who owns each geom: the arm (link1..7, gripper, tool and its roller), the task world, the dummy.
     geom_owner.assign(static_cast<std::size_t>(m->ngeom), GeomOwner::kOther);
     for (int g = 0; g < m->ngeom; ++g) {
       const char* name = mj_id2name(m, mjOBJ_BODY, m->geom_bodyid[g]);
       const std::string body = name != nullptr ? name : "";
-      if (body.rfind("link", 0) == 0 || body == "gripper" || body == "tool") {
+      if (body.rfind("link", 0) == 0 || body == "gripper" || body.rfind("tool", 0) == 0) {
         geom_owner[static_cast<std::size_t>(g)] = GeomOwner::kRobot;
       } else if (body == "table" || body.rfind("box_", 0) == 0) {
         geom_owner[static_cast<std::size_t>(g)] = GeomOwner::kTask;

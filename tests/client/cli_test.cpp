@@ -135,6 +135,48 @@ TEST_F(CliTest, DetectFindsTheContactEventsWithAFittedTbm) {
   EXPECT_TRUE(fs::exists(dir_ / "flags.csv"));
 }
 
+// --terms adds the DBM distance's term per dimension; on every row they sum to the distance.
+TEST_F(CliTest, DetectTermsSumToTheDistanceOnEveryRow) {
+  const Recording rec = readRecordingCsv(kSamples / "control_contact.csv");
+  const fs::path flags = dir_ / "terms.csv";
+  const CliRun r = cep("detect --recording " + (kSamples / "control_contact.csv").string() + " --reference " +
+                       (kSamples / "free_air_1.csv").string() + " --method dbm --contacts " + *rec.meta("contacts") +
+                       " --flags-out " + flags.string() + " --terms");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::stringstream s(slurp(flags));
+  std::string line;
+  std::getline(s, line);
+  const auto header = splitCsv(line);
+  ASSERT_EQ(header.size(), 3 + kDistanceDimCount) << line;
+  EXPECT_EQ(header[2], "distance");
+  EXPECT_EQ(header[3], "d_px");
+  EXPECT_EQ(header.back(), "d_q7");
+  std::size_t rows = 0;
+  double largest = 0.0;
+  while (std::getline(s, line)) {
+    const auto cells = splitCsv(line);
+    ASSERT_EQ(cells.size(), header.size()) << line;
+    const double d = std::stod(cells[2]);
+    double sum = 0.0;
+    for (std::size_t k = 3; k < cells.size(); ++k) sum += std::stod(cells[k]);
+    ASSERT_NEAR(sum, d, 1e-9 * std::max(1.0, d)) << "row " << rows;
+    largest = std::max(largest, d);
+    ++rows;
+  }
+  EXPECT_EQ(rows, rec.frames.size());
+  EXPECT_GT(largest, 0.0);
+  // TBM has no distance; without --flags-out the terms have nowhere to go.
+  const CliRun tbm =
+      cep("detect --recording " + (kSamples / "control_contact.csv").string() + " --free-air " +
+          (kSamples / "free_air_1.csv").string() + " --method tbm --flags-out " + flags.string() + " --terms");
+  EXPECT_EQ(tbm.exit_code, 2);
+  EXPECT_NE(tbm.err.find("--terms needs the DBM"), std::string::npos) << tbm.err;
+  const CliRun nowhere = cep("detect --recording " + (kSamples / "control_contact.csv").string() + " --reference " +
+                             (kSamples / "free_air_1.csv").string() + " --method dbm --contacts 1 --terms");
+  EXPECT_EQ(nowhere.exit_code, 2);
+  EXPECT_NE(nowhere.err.find("--terms needs --flags-out"), std::string::npos) << nowhere.err;
+}
+
 TEST_F(CliTest, DetectWithoutADetectorSourceExplainsWhatIsMissing) {
   const CliRun r = cep("detect --recording " + (kSamples / "control_contact.csv").string());
   EXPECT_EQ(r.exit_code, 2);

@@ -78,6 +78,35 @@ TEST(DistanceDetector, DistanceMatchesHandComputation) {
   EXPECT_NEAR(DistanceDetector(ChannelSet::all(), s, 1.0).distance(a, b), std::pow(2.0, 1.5), 1e-12);
 }
 
+// The terms name the deviating dimension: one dimension by hand, zeros elsewhere and for
+// absent dimensions, and on random frames (with a tolerance) they sum to the distance.
+TEST(DistanceDetector, TermsAreThePerDimensionPartsOfTheDistance) {
+  Frame a, b;
+  b.w[4] = 0.6;  // my, dimension 18
+  Scales s = onesScales();
+  s[18] = 0.3;
+  const auto t = DistanceDetector(ChannelSet::all(), s, 1.0).terms(a, b);
+  for (std::size_t k = 0; k < kDistanceDimCount; ++k) {
+    EXPECT_NEAR(t[k], k == 18 ? std::pow(2.0, 1.5) : 0.0, 1e-12) << kDistanceDimNames[k];
+  }
+  ChannelSet no_wrench = ChannelSet::all();
+  no_wrench.wrench.reset();
+  EXPECT_EQ(DistanceDetector(no_wrench, s, 1.0).terms(a, b)[18], 0.0);
+  std::mt19937 rng(5);
+  const DistanceDetector det(ChannelSet::all(), variedScales(), 1.0, 0.25);
+  for (int i = 0; i < 20; ++i) {
+    const Frame x = randomFrame(rng);
+    const Frame y = randomFrame(rng);
+    const auto terms = det.terms(x, y);
+    double sum = 0.0;
+    for (double v : terms) {
+      EXPECT_GE(v, 0.0);
+      sum += v;
+    }
+    EXPECT_NEAR(sum, det.distance(x, y), 1e-12 * sum);
+  }
+}
+
 // A relative tolerance α widens the wrench scales by α times the reference's load,
 // |(w − w_ref) / (s + α |w_ref|)|^1.5; p, o, tau_ext and q terms are SPEC's; α = 0 is SPEC's.
 TEST(DistanceDetector, RelativeToleranceWidensTheSensorScalesByTheReferencesLoad) {

@@ -359,6 +359,58 @@ TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
   EXPECT_EQ(joined, 4U);  // two mixed recordings per seed, one joined contact each
 }
 
+// Painting trials replay the reference's taught strokes; only the world differs, as on another
+// run: the bolted table's top within ±0.2 mm. Before session 8 each trial was commanded 4-8 mm
+// into the table against the reference's 6 mm.
+TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
+  const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
+  const auto ref = std::find_if(plan.begin(), plan.end(),
+                                [](const DatasetRecording& r) { return r.scenario.name == "painting_reference"; });
+  ASSERT_NE(ref, plan.end());
+  double lowest = 0.0, highest = 0.0;
+  std::size_t trials = 0;
+  for (const DatasetRecording& r : plan) {
+    if (r.scenario.reference != "painting_reference") continue;
+    ++trials;
+    ASSERT_EQ(r.scenario.trajectory.size(), ref->scenario.trajectory.size()) << r.scenario.name;
+    for (std::size_t i = 0; i < r.scenario.trajectory.size(); ++i) {
+      EXPECT_EQ(r.scenario.trajectory[i].q_rad, ref->scenario.trajectory[i].q_rad) << r.scenario.name << " " << i;
+    }
+    const double dz = r.scenario.table.center_m[2] - ref->scenario.table.center_m[2];
+    EXPECT_LE(std::abs(dz), 0.0002) << r.scenario.name;
+    lowest = std::min(lowest, dz);
+    highest = std::max(highest, dz);
+  }
+  EXPECT_EQ(trials, 60U);
+  EXPECT_LT(lowest, -0.0001);
+  EXPECT_GT(highest, 0.0001);
+}
+
+// The paint roller rolls along its strokes: its sleeve turns on a free axle across the stroke,
+// so the table's tangential force on it is the bearing's and the rolling resistance, a few % of
+// the press force. Before session 8 the sleeve was fixed to the tool and the strokes ran at
+// 20-30 degrees to its rolling direction: the roller was dragged, at 34-41 % of the press force.
+TEST(DatasetRun, PaintRollerRollsAlongItsStrokes) {
+  const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
+  const auto ref = std::find_if(plan.begin(), plan.end(),
+                                [](const DatasetRecording& r) { return r.scenario.name == "painting_reference"; });
+  ASSERT_NE(ref, plan.end());
+  const Recording rec = runScenario(ref->scenario);
+  std::vector<double> ratio;
+  for (std::size_t i = 1; i + 1 < rec.frames.size(); ++i) {
+    const auto& a = rec.frames[i - 1].p;
+    const auto& b = rec.frames[i + 1].p;
+    const double speed = std::hypot(b[0] - a[0], b[1] - a[1]) / (rec.frames[i + 1].t - rec.frames[i - 1].t);
+    if (rec.contact_force[i] < 20.0 || speed < 0.05) continue;  // pressed and moving along the stroke
+    const auto& w = rec.frames[i].w;  // the tool points down: the sensor's z is the press direction
+    ratio.push_back(std::hypot(w[0], w[1]) / std::abs(w[2]));
+  }
+  ASSERT_GT(ratio.size(), 100U);
+  std::sort(ratio.begin(), ratio.end());
+  EXPECT_LT(ratio[ratio.size() / 2], 0.06);
+  EXPECT_LT(ratio[ratio.size() * 9 / 10], 0.1);
+}
+
 TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   for (DatasetKind kind : {DatasetKind::kPaper, DatasetKind::kPainting}) {
     const std::vector<DatasetRecording> plan = datasetPlan(kind, {});

@@ -75,17 +75,20 @@ TEST(MjcfBuilder, ZeroPoseMatchesLwrDhGeometry) {
   mj_deleteData(d);
 }
 
-TEST(MjcfBuilder, RollerToolIsACylinderAcrossTheToolAxis) {
+// The roller's sleeve is a capsule across the tool axis on a free axle after the arm's joints; a
+// dynamics model (no world) knows the tool as one rigid payload of the same mass.
+TEST(MjcfBuilder, RollerSleeveIsACapsuleAcrossTheToolAxisOnAFreeAxle) {
   Scenario s;
   s.robot_params.tool.kind = ToolKind::kRoller;
   s.robot_params.tool.length_m = 0.2;
+  s.robot_params.tool.mass_kg = 0.35;
   ModelPtr m(compileMjcf(buildMjcf(s)));
   const int g = mj_name2id(m.get(), mjOBJ_GEOM, "tool_tip_geom");
   ASSERT_GE(g, 0);
-  EXPECT_EQ(m->geom_type[g], mjGEOM_CYLINDER);
+  EXPECT_EQ(m->geom_type[g], mjGEOM_CAPSULE);
   mjData* d = mj_makeData(m.get());
   mj_kinematics(m.get(), d);
-  // The cylinder's axis (third column of its rotation) is perpendicular to the tool (world z here).
+  // The capsule's axis (third column of its rotation) is perpendicular to the tool (world z here).
   EXPECT_NEAR(d->geom_xmat[9 * g + 8], 0.0, 1e-12);
   const int tip = mj_name2id(m.get(), mjOBJ_SITE, "tool_tip");
   const int grip = mj_name2id(m.get(), mjOBJ_BODY, "gripper");
@@ -93,6 +96,25 @@ TEST(MjcfBuilder, RollerToolIsACylinderAcrossTheToolAxis) {
   // The roller's rim reaches the tool tip (zero pose: the tool points up).
   EXPECT_NEAR(d->geom_xpos[3 * g + 2] + m->geom_size[3 * g], d->site_xpos[3 * tip + 2], 1e-12);
   mj_deleteData(d);
+  // The axle: a hinge along the capsule, after the seven arm joints, with no actuator.
+  const int axle = mj_name2id(m.get(), mjOBJ_JOINT, "roller_axle");
+  ASSERT_GE(axle, 0);
+  EXPECT_EQ(m->jnt_type[axle], mjJNT_HINGE);
+  EXPECT_EQ(m->jnt_qposadr[axle], static_cast<int>(kJointCount));
+  EXPECT_EQ(m->nu, static_cast<int>(kJointCount));
+  const int tool = mj_name2id(m.get(), mjOBJ_BODY, "tool");
+  const int sleeve = mj_name2id(m.get(), mjOBJ_BODY, "tool_roller");
+  EXPECT_NEAR(m->body_mass[tool] + m->body_mass[sleeve], 0.35, 1e-12);
+  EXPECT_GT(m->body_mass[sleeve], 0.0);
+  // The dynamics model: no axle, the same payload mass in the tool.
+  MjcfOptions arm_only;
+  arm_only.with_world = false;
+  ModelPtr rigid(compileMjcf(buildMjcf(s, arm_only)));
+  EXPECT_LT(mj_name2id(rigid.get(), mjOBJ_JOINT, "roller_axle"), 0);
+  EXPECT_EQ(rigid->nv, static_cast<int>(kJointCount));
+  const int rigid_tool = mj_name2id(rigid.get(), mjOBJ_BODY, "tool");
+  const int rigid_sleeve = mj_name2id(rigid.get(), mjOBJ_BODY, "tool_roller");
+  EXPECT_NEAR(rigid->body_mass[rigid_tool] + (rigid_sleeve >= 0 ? rigid->body_mass[rigid_sleeve] : 0.0), 0.35, 1e-12);
 }
 
 TEST(MjcfBuilder, ModelErrorsScaleMassesAndShiftCom) {

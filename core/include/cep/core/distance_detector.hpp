@@ -74,6 +74,9 @@ class DistanceDetector {
 
   /// Distance of execution frame `x` from reference frame `reference` [1]. No allocation.
   double distance(const Frame& x, const Frame& reference) const noexcept;
+  /// The terms of that distance, one per dimension in kDistanceDimNames order (0 for absent
+  /// dimensions); distance() is their sum. For finding which dimension deviates.
+  std::array<double, kDistanceDimCount> terms(const Frame& x, const Frame& reference) const noexcept;
   /// d for every execution frame, aligned by sample index (same trajectory time); when the
   /// reference is shorter its last frame is held. Throws InvalidArgument when either recording
   /// lacks a channel of the detector (message lists them) or the reference has no frames
@@ -110,6 +113,9 @@ class DistanceDetector {
   double threshold() const noexcept { return threshold_; }
 
  private:
+  // The kDistanceDimCount terms of d into term[0..kDistanceDimCount).
+  void fillTerms(const Frame& x, const Frame& reference, double* term) const noexcept;
+
   ChannelSet channels_;
   std::array<double, kDistanceDimCount> scales_{};
   double threshold_ = 0.0;
