@@ -175,13 +175,7 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
       dbm.emplace(channels, DistanceDetector::fitScales(scale_runs, channels), 0.0);
     }
     distance = dbm->distances(rec, *reference);
-    if (o.terms) {
-      const std::size_t last = reference->frames.size() - 1;  // distances() has checked it is not empty
-      terms.reserve(rec.frames.size());
-      for (std::size_t i = 0; i < rec.frames.size(); ++i) {
-        terms.push_back(dbm->terms(rec.frames[i], reference->frames[std::min(i, last)]));
-      }
-    }
+    if (o.terms) terms = dbm->termSeries(rec, *reference);
     if (o.contacts) {
       // Offline labelling (thesis §2.2.2): K = 2 * contacts changepoints enclose the events.
       const ChangepointResult cps = findChangepoints(distance, 2 * *o.contacts);

@@ -142,7 +142,7 @@ std::array<double, kDistanceDimCount> DistanceDetector::fitScales(std::span<cons
 std::array<double, kDistanceDimCount> DistanceDetector::fitRepeatabilityScales(
     std::span<const RunPair> runs, const ChannelSet& channels, const std::array<double, kDistanceDimCount>& base) {
   if (runs.empty()) throw InvalidArgument("distance detector: no execution/reference pairs to fit the scales");
-  constexpr std::size_t kTau0 = 7, kSensorDims = kJointCount + kWrenchDim;  // tau1..tau7, fx..mz
+  constexpr std::size_t kSensorDims = kJointCount + kWrenchDim;  // tau1..tau7, fx..mz from kTauBegin
   std::array<std::vector<double>, kSensorDims> dev;
   for (std::size_t r = 0; r < runs.size(); ++r) {
     const RunPair& run = runs[r];
@@ -169,7 +169,7 @@ std::array<double, kDistanceDimCount> DistanceDetector::fitRepeatabilityScales(
   };
   std::array<double, kDistanceDimCount> scales = base;
   for (std::size_t c = 0; c < kSensorDims; ++c) {
-    const std::size_t k = kTau0 + c;
+    const std::size_t k = kTauBegin + c;
     if (!dimPresent(channels, k)) continue;
     std::vector<double>& v = dev[c];
     const double centre = median(v);
@@ -196,7 +196,7 @@ void DistanceDetector::fillTerms(const Frame& x, const Frame& reference, double*
   }
   if (relative_tolerance_ > 0.0) {
     // The wrench (dimensions 14..19): the scale widened by α times the reference's load.
-    for (std::size_t k = 7 + kJointCount; k < 7 + kJointCount + kWrenchDim; ++k) {
+    for (std::size_t k = kWrenchBegin; k < kWrenchBegin + kWrenchDim; ++k) {
       if (!present_[k]) continue;
       const double r = std::abs(a[k] - b[k]) / (scales_[k] + relative_tolerance_ * std::abs(b[k]));
       term[k] = r * std::sqrt(r);
@@ -222,15 +222,37 @@ std::array<double, kDistanceDimCount> DistanceDetector::terms(const Frame& x, co
   return term;
 }
 
+namespace {
+
+// f(execution frame, reference frame at the same trajectory time) for every execution frame, in
+// order, the reference's last frame held past its end (distances(), termSeries()).
+template <class F>
+void forEachAligned(const Recording& execution, const Recording& reference, F&& f) {
+  if (execution.frames.empty()) return;
+  if (reference.frames.empty()) throw InvalidArgument("distance detector: the reference recording has no frames");
+  const std::size_t last = reference.frames.size() - 1;
+  for (std::size_t i = 0; i < execution.frames.size(); ++i) f(execution.frames[i], reference.frames[std::min(i, last)]);
+}
+
+}  // namespace
+
 std::vector<double> DistanceDetector::distances(const Recording& execution, const Recording& reference) const {
   requireChannels(execution, channels_, "execution");
   requireChannels(reference, channels_, "reference");
-  std::vector<double> d(execution.frames.size());
-  if (d.empty()) return d;
-  if (reference.frames.empty()) throw InvalidArgument("distance detector: the reference recording has no frames");
-  const std::size_t last = reference.frames.size() - 1;
-  for (std::size_t i = 0; i < d.size(); ++i) d[i] = distance(execution.frames[i], reference.frames[std::min(i, last)]);
+  std::vector<double> d;
+  d.reserve(execution.frames.size());
+  forEachAligned(execution, reference, [&](const Frame& x, const Frame& y) { d.push_back(distance(x, y)); });
   return d;
+}
+
+std::vector<std::array<double, kDistanceDimCount>> DistanceDetector::termSeries(const Recording& execution,
+                                                                                const Recording& reference) const {
+  requireChannels(execution, channels_, "execution");
+  requireChannels(reference, channels_, "reference");
+  std::vector<std::array<double, kDistanceDimCount>> t;
+  t.reserve(execution.frames.size());
+  forEachAligned(execution, reference, [&](const Frame& x, const Frame& y) { t.push_back(terms(x, y)); });
+  return t;
 }
 
 std::vector<ContactEvent> DistanceDetector::detect(const Recording& execution, const Recording& reference,

@@ -381,6 +381,13 @@ TEST(DistanceDetector, DistancesHoldTheLastReferenceFrame) {
   no_frames.frames.clear();
   EXPECT_THROW(det.distances(exec, no_frames), InvalidArgument);
   EXPECT_TRUE(det.distances(no_frames, exec).empty());
+  // The term series is aligned the same way: frame 99 against the held reference frame 59.
+  const auto t = det.termSeries(exec, ref);
+  ASSERT_EQ(t.size(), exec.frames.size());
+  EXPECT_EQ(t[99], det.terms(exec.frames[99], ref.frames[59]));
+  EXPECT_EQ(t[10], det.terms(exec.frames[10], ref.frames[10]));
+  EXPECT_THROW(det.termSeries(exec, no_frames), InvalidArgument);
+  EXPECT_TRUE(det.termSeries(no_frames, exec).empty());
 }
 
 TEST(DistanceDetector, DistancesRejectRecordingsMissingAChannel) {

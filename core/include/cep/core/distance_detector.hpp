@@ -82,6 +82,9 @@ class DistanceDetector {
   /// lacks a channel of the detector (message lists them) or the reference has no frames
   /// while the execution has some.
   std::vector<double> distances(const Recording& execution, const Recording& reference) const;
+  /// terms() for every execution frame, aligned as distances(), which throws as this does.
+  std::vector<std::array<double, kDistanceDimCount>> termSeries(const Recording& execution,
+                                                                const Recording& reference) const;
   /// Online flag: d > threshold, or d is NaN (a sensor fault is treated as a contact).
   bool flag(const Frame& x, const Frame& reference) const noexcept { return !(distance(x, reference) <= threshold_); }
   /// Contact events of `execution` from the online flags, grouped by
