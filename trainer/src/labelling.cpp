@@ -78,16 +78,18 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   }
   if (config.stride == 0) throw InvalidArgument("labelling: stride must be at least 1 sample");
   if (!(config.tbm_k > 0.0)) throw InvalidArgument("labelling: tbm_k must be > 0");
-  if (config.classifier_input != ClassifierInput::kSensors && config.method == DetectionMethod::kTbm) {
-    throw InvalidArgument("labelling: classifier input '" + std::string(toString(config.classifier_input)) +
-                          "' needs a reference run (method dbm or hybrid, not tbm)");
-  }
+  // Options of the distance-based detector and its classifier, which TBM does not have.
+  const auto needsReference = [&](bool used, const std::string& what) {
+    if (used && config.method == DetectionMethod::kTbm) {
+      throw InvalidArgument("labelling: " + what + " needs a reference run (method dbm or hybrid, not tbm)");
+    }
+  };
+  needsReference(config.classifier_input != ClassifierInput::kSensors,
+                 "classifier input '" + std::string(toString(config.classifier_input)) + "'");
   if (!(config.dbm_relative_tolerance >= 0.0 && config.dbm_relative_tolerance <= 1.0)) {
     throw InvalidArgument("labelling: dbm_relative_tolerance must be in [0, 1]");
   }
-  if (config.dbm_repeatability_scales && config.method == DetectionMethod::kTbm) {
-    throw InvalidArgument("labelling: dbm_repeatability_scales needs a reference run (method dbm or hybrid, not tbm)");
-  }
+  needsReference(config.dbm_repeatability_scales, "dbm_repeatability_scales");
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
   }

@@ -49,6 +49,11 @@ double getNumber(const json& v, const std::string& path) {
   return d;
 }
 
+bool getBool(const json& v, const std::string& path) {
+  if (!v.is_boolean()) specError(path, "expected true or false");
+  return v.get<bool>();
+}
+
 std::size_t getCount(const json& v, const std::string& path) {
   if (!v.is_number_integer() && !v.is_number_unsigned()) specError(path, "expected a non-negative integer");
   const auto i = v.get<long long>();
@@ -303,18 +308,16 @@ void TrainingSpec::validate() const {
   if (!(dbm_relative_tolerance >= 0.0 && dbm_relative_tolerance <= 1.0)) {
     throw InvalidArgument("training spec: dbm_relative_tolerance must be in [0, 1] (0: SPEC §5)");
   }
-  if (dbm_relative_tolerance > 0.0 && method == DetectionMethod::kTbm) {
-    throw InvalidArgument(
-        "training spec: dbm_relative_tolerance needs a reference run (method dbm or hybrid, not tbm)");
-  }
-  if (dbm_repeatability_scales && method == DetectionMethod::kTbm) {
-    throw InvalidArgument(
-        "training spec: dbm_repeatability_scales needs a reference run (method dbm or hybrid, not tbm)");
-  }
-  if (classifier_input != ClassifierInput::kSensors && method == DetectionMethod::kTbm) {
-    throw InvalidArgument("training spec: classifier_input \"" + std::string(toString(classifier_input)) +
-                          "\" needs a reference run (method dbm or hybrid, not tbm)");
-  }
+  // Options of the distance-based detector and its classifier, which TBM does not have.
+  const auto needsReference = [&](bool used, const std::string& what) {
+    if (used && method == DetectionMethod::kTbm) {
+      throw InvalidArgument("training spec: " + what + " needs a reference run (method dbm or hybrid, not tbm)");
+    }
+  };
+  needsReference(dbm_relative_tolerance > 0.0, "dbm_relative_tolerance");
+  needsReference(dbm_repeatability_scales, "dbm_repeatability_scales");
+  needsReference(classifier_input != ClassifierInput::kSensors,
+                 "classifier_input \"" + std::string(toString(classifier_input)) + "\"");
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
     throw InvalidArgument("training spec: contact_horizon_s must be in [0, 600] s (0: the whole event)");
   }
@@ -371,11 +374,9 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
     } else if (key == "dbm_relative_tolerance") {
       s.dbm_relative_tolerance = getNumber(v, path);
     } else if (key == "dbm_repeatability_scales") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.dbm_repeatability_scales = v.get<bool>();
+      s.dbm_repeatability_scales = getBool(v, path);
     } else if (key == "train_unlabelled_contact") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.train_unlabelled_contact = v.get<bool>();
+      s.train_unlabelled_contact = getBool(v, path);
     } else if (key == "classifier_input") {
       const auto c = v.is_string() ? parseClassifierInput(v.get<std::string>()) : std::nullopt;
       if (!c) specError(path, "expected \"sensors\", \"deviation\" or \"tau_deviation\"");
@@ -383,13 +384,11 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
     } else if (key == "contact_horizon_s") {
       s.contact_horizon_s = getNumber(v, path);
     } else if (key == "label_contact_tails") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.label_contact_tails = v.get<bool>();
+      s.label_contact_tails = getBool(v, path);
     } else if (key == "stride") {
       s.stride = getCount(v, path);
     } else if (key == "balance_classes") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.balance_classes = v.get<bool>();
+      s.balance_classes = getBool(v, path);
     } else if (key == "folds") {
       s.folds = static_cast<int>(std::min<std::size_t>(getCount(v, path), 1000));
     } else if (key == "log2_c") {
@@ -401,8 +400,7 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       if (!k) specError(path, "expected \"grouped\" or \"random\"");
       s.select_by = *k;
     } else if (key == "full_grid_both") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.full_grid_both = v.get<bool>();
+      s.full_grid_both = getBool(v, path);
     } else if (key == "split") {
       if (!v.is_string()) specError(path, "expected a string");
       s.split = v.get<std::string>() == "all" ? "" : v.get<std::string>();
@@ -416,8 +414,7 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
     } else if (key == "threads") {
       s.threads = static_cast<unsigned>(std::min<std::size_t>(getCount(v, path), 100000));
     } else if (key == "analysis") {
-      if (!v.is_boolean()) specError(path, "expected true or false");
-      s.analysis = v.get<bool>();
+      s.analysis = getBool(v, path);
     } else if (key == "auto_activate_margin") {
       if (!v.is_null()) s.auto_activate_margin = getNumber(v, path);
     } else if (key == "actor") {
