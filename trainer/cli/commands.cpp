@@ -423,54 +423,43 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
   verdictLine("first verdict right", "first_verdict_correct", [](const EventOutcome& e) { return e.first_verdict; });
   verdictLine("verdict at onset + 300 ms right", "decision_verdict_correct",
               [](const EventOutcome& e) { return e.decision_verdict; });
-  // The same decision as the rules' question, task contact or a person's: a task event is right
-  // if called task, a control event if called control or collision (a human contact either way;
-  // a collision verdict stops the robot where compliance was asked, which the line above counts).
-  {
-    std::size_t task_ok = 0, task_n = 0, human_ok = 0, human_n = 0;
+  // The verdict at onset + 300 ms read as one of the rules' two-way questions, class a against
+  // class b, as balanced accuracy: `right_a` / `right_b` say which verdicts count as right.
+  auto twoWayLine = [&](const char* title, ContactClass a, const char* a_reading, ContactClass b, const char* b_reading,
+                        const char* key, auto right_a, auto right_b) {
+    std::size_t a_ok = 0, a_n = 0, b_ok = 0, b_n = 0;
     for (const auto& e : all.events) {
-      if (e.truth == ContactClass::kTaskContact) {
-        ++task_n;
-        task_ok += e.decision_verdict == ContactClass::kTaskContact ? 1 : 0;
-      } else if (e.truth == ContactClass::kControlContact) {
-        ++human_n;
-        human_ok += e.decision_verdict == ContactClass::kControlContact || e.decision_verdict == ContactClass::kCollision;
+      if (e.truth == a) {
+        ++a_n;
+        a_ok += right_a(e.decision_verdict) ? 1 : 0;
+      } else if (e.truth == b) {
+        ++b_n;
+        b_ok += right_b(e.decision_verdict) ? 1 : 0;
       }
     }
-    if (task_n > 0 && human_n > 0) {
-      const double balanced = (static_cast<double>(task_ok) / static_cast<double>(task_n) +
-                               static_cast<double>(human_ok) / static_cast<double>(human_n)) /
-                              2.0;
-      out << "  task vs human contact at onset + 300 ms: task_contact " << task_ok << '/' << task_n
-          << " control_contact (control or collision) " << human_ok << '/' << human_n << "; balanced "
-          << percent(balanced) << '\n';
-      j["decision_task_vs_human_balanced"] = balanced;
-    }
-  }
-  // And the other rule question, control contact or collision, as the stop decision: a collision
-  // is right if called collision, a control event if not (any verdict but collision: the robot
-  // does not stop; the four-class line counts a control event called task or none as wrong).
-  {
-    std::size_t control_ok = 0, control_n = 0, collision_ok = 0, collision_n = 0;
-    for (const auto& e : all.events) {
-      if (e.truth == ContactClass::kControlContact) {
-        ++control_n;
-        control_ok += e.decision_verdict != ContactClass::kCollision ? 1 : 0;
-      } else if (e.truth == ContactClass::kCollision) {
-        ++collision_n;
-        collision_ok += e.decision_verdict == ContactClass::kCollision ? 1 : 0;
-      }
-    }
-    if (control_n > 0 && collision_n > 0) {
-      const double balanced = (static_cast<double>(control_ok) / static_cast<double>(control_n) +
-                               static_cast<double>(collision_ok) / static_cast<double>(collision_n)) /
-                              2.0;
-      out << "  control vs collision at onset + 300 ms: control_contact (not collision) " << control_ok << '/'
-          << control_n << " collision " << collision_ok << '/' << collision_n << "; balanced " << percent(balanced)
-          << '\n';
-      j["decision_control_vs_collision_balanced"] = balanced;
-    }
-  }
+    if (a_n == 0 || b_n == 0) return;
+    const double balanced =
+        (static_cast<double>(a_ok) / static_cast<double>(a_n) + static_cast<double>(b_ok) / static_cast<double>(b_n)) /
+        2.0;
+    out << "  " << title << " at onset + 300 ms: " << toString(a) << a_reading << ' ' << a_ok << '/' << a_n << ' '
+        << toString(b) << b_reading << ' ' << b_ok << '/' << b_n << "; balanced " << percent(balanced) << '\n';
+    j[key] = balanced;
+  };
+  using Verdict = std::optional<ContactClass>;
+  // Task contact or a person's: a task event is right if called task, a control event if called
+  // control or collision (a human contact either way; a collision verdict stops the robot where
+  // compliance was asked, which the line above counts).
+  twoWayLine(
+      "task vs human contact", ContactClass::kTaskContact, "", ContactClass::kControlContact, " (control or collision)",
+      "decision_task_vs_human_balanced", [](const Verdict& v) { return v == ContactClass::kTaskContact; },
+      [](const Verdict& v) { return v == ContactClass::kControlContact || v == ContactClass::kCollision; });
+  // Control contact or collision, as the stop decision: a collision is right if called collision,
+  // a control event if not (any verdict but collision: the robot does not stop; the four-class
+  // line counts a control event called task or none as wrong).
+  twoWayLine(
+      "control vs collision", ContactClass::kControlContact, " (not collision)", ContactClass::kCollision, "",
+      "decision_control_vs_collision_balanced", [](const Verdict& v) { return v != ContactClass::kCollision; },
+      [](const Verdict& v) { return v == ContactClass::kCollision; });
   out << "  false stops " << all.false_stops << ", missed collisions " << all.missed_collisions << '\n';
   out << "  median latency (onset > 1 N to first correct verdict / stop):";
   for (const auto& [name, e] : j["events"].items()) {
