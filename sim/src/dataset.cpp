@@ -31,6 +31,7 @@ constexpr double kFlange = 0.078;     // joint 6 to flange [m]
 constexpr double kStylusLen = 0.12;   // default stylus length [m]
 constexpr double kRollerLen = 0.15;   // paint roller length [m]
 constexpr double kSpeedMargin = 0.8;  // fraction of the joint speed limit the planner aims at
+constexpr double kTableRepeatM = 0.0002;  // a bolted table's top from run to run: within ±0.2 mm
 
 // ---------------------------------------------------------------------------------------------
 // Random numbers: a seeded generator with portable uniform draws.
@@ -293,7 +294,7 @@ Plan taskReferenceOf(const Plan& p, std::uint64_t seed) {
   Rng rng(mix(seed ^ 0x7A5C'0F0EULL));
   r.s.kind = "task_contact";
   r.s.table = p.s.table;
-  r.s.table.center_m[2] += rng.uniform(-0.0002, 0.0002);
+  r.s.table.center_m[2] += rng.uniform(-kTableRepeatM, kTableRepeatM);
   r.s.table.friction *= rng.uniform(0.95, 1.05);
   r.s.boxes = p.s.boxes;
   for (BoxSpec& b : r.s.boxes) {
@@ -1050,13 +1051,14 @@ double wrapAngle(double a) {
 
 void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
   Rng rng(mix(seed ^ 0x5A17));
+  // The taught strokes, 6 mm into the table: the reference and every trial run them.
+  const PaintingPath taught = paintingPath(0.006);
   {
-    // The task's reference (DBM, thesis §2.2): painting at the nominal 6 mm press depth, no human.
+    // The task's reference (DBM, thesis §2.2): the taught strokes, no human.
     Plan r;
     r.s = paintingBase("painting_reference", "task_contact", mix(seed + 1));
-    PaintingPath pp = paintingPath(0.006);
-    finish(r.s, pp.path);
-    r.contacts = {pp.stroke1, pp.stroke2};
+    finish(r.s, taught.path);
+    r.contacts = {taught.stroke1, taught.stroke2};
     r.s.description = "The painting task without human interaction: the reference of every trial.";
     r.group = "reference";
     r.ref_of = "painting";
@@ -1085,12 +1087,11 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
     p.s.model_seed = mix(seed + 1);  // one session: the reference's robot model
     p.s.reference = "painting_reference";
     p.group = kinds[type];
-    // Every trial replays the taught strokes of the reference (6 mm into the table); the table is
-    // bolted where it was, its top within ±0.2 mm, as for the paper set's task references.
-    const PaintingPath pp = paintingPath(0.006);
-    p.s.table.center_m[2] += rng.uniform(-0.0002, 0.0002);
-    finish(p.s, pp.path);
-    p.contacts = {pp.stroke1, pp.stroke2};
+    // Every trial replays the taught strokes of the reference; the table is bolted where it was,
+    // as for the paper set's task references.
+    p.s.table.center_m[2] += rng.uniform(-kTableRepeatM, kTableRepeatM);
+    finish(p.s, taught.path);
+    p.contacts = {taught.stroke1, taught.stroke2};
     if (type == 1) {
       Interaction i;
       const int variant = trial % 4;
@@ -1100,7 +1101,7 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
         i.body = "tool";
         i.point_m = {0, 0, kRollerLen - 0.03};
         i.direction = {0, 0, 1};
-        const Interval& c = trial % 8 == 0 ? pp.stroke1 : pp.stroke2;
+        const Interval& c = trial % 8 == 0 ? taught.stroke1 : taught.stroke2;
         i.start_s = c.first + 0.8;
         i.duration_s = c.second - c.first - 1.5;
       } else {  // lifting at the gripper or the arm, or pushing, during the free-air move
@@ -1109,8 +1110,8 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
         i.point_m = {0, 0, variant == 1 ? 0.035 : 0.1};
         const double a = rng.uniform(-kPi, kPi);
         i.direction = variant == 3 ? Vec3{std::cos(a), std::sin(a), 0.0} : Vec3{0.0, 0.0, 1.0};
-        i.start_s = pp.stroke1.second + rng.uniform(0.3, 0.5);
-        i.duration_s = std::min(rng.uniform(0.6, 1.8), pp.stroke2.first - 0.4 - i.start_s);
+        i.start_s = taught.stroke1.second + rng.uniform(0.3, 0.5);
+        i.duration_s = std::min(rng.uniform(0.6, 1.8), taught.stroke2.first - 0.4 - i.start_s);
         p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
       }
       i.start_s = std::round(i.start_s * 100) / 100;
@@ -1138,7 +1139,7 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
         // In free air: a dummy part beside the outermost point of the move between the strokes,
         // 2-4 cm deeper than touching the gripper.
         const Trajectory traj(p.s.trajectory);
-        const ArmPoints a = forward(traj.at(pp.via_t).q, kRollerLen);
+        const ArmPoints a = forward(traj.at(taught.via_t).q, kRollerLen);
         const bool head = trial % 4 == 1;
         const double rho = head ? 0.1 : 0.08;
         const double pen = rng.uniform(0.02, 0.04);
@@ -1150,7 +1151,7 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
         d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
         tissueOf(rng, head ? 0 : 1, d);
         d.pos_m = head ? Vec3{c[0] - 0.19 * std::sin(yaw), c[1] + 0.19 * std::cos(yaw), c[2] - 0.24} : c;
-        p.contacts.emplace_back(pp.via_t - 0.5, pp.via_t + 0.5);
+        p.contacts.emplace_back(taught.via_t - 0.5, taught.via_t + 0.5);
         p.s.description = std::string("Painting with a collision in free air: the gripper runs into the dummy's ") +
                           (head ? "head" : "shoulder") + " between the strokes.";
       }
