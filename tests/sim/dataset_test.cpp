@@ -359,14 +359,20 @@ TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
   EXPECT_EQ(joined, 4U);  // two mixed recordings per seed, one joined contact each
 }
 
+// The planned recording called `name`, or null.
+const DatasetRecording* byName(const std::vector<DatasetRecording>& plan, const std::string& name) {
+  const auto it =
+      std::find_if(plan.begin(), plan.end(), [&](const DatasetRecording& r) { return r.scenario.name == name; });
+  return it == plan.end() ? nullptr : &*it;
+}
+
 // Painting trials replay the reference's taught strokes; only the world differs, as on another
 // run: the bolted table's top within ±0.2 mm. Before session 8 each trial was commanded 4-8 mm
 // into the table against the reference's 6 mm.
 TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
-  const auto ref = std::find_if(plan.begin(), plan.end(),
-                                [](const DatasetRecording& r) { return r.scenario.name == "painting_reference"; });
-  ASSERT_NE(ref, plan.end());
+  const DatasetRecording* ref = byName(plan, "painting_reference");
+  ASSERT_NE(ref, nullptr);
   double lowest = 0.0, highest = 0.0;
   std::size_t trials = 0;
   for (const DatasetRecording& r : plan) {
@@ -392,9 +398,8 @@ TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
 // 20-30 degrees to its rolling direction: the roller was dragged, at 34-41 % of the press force.
 TEST(DatasetRun, PaintRollerRollsAlongItsStrokes) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
-  const auto ref = std::find_if(plan.begin(), plan.end(),
-                                [](const DatasetRecording& r) { return r.scenario.name == "painting_reference"; });
-  ASSERT_NE(ref, plan.end());
+  const DatasetRecording* ref = byName(plan, "painting_reference");
+  ASSERT_NE(ref, nullptr);
   const Recording rec = runScenario(ref->scenario);
   std::vector<double> ratio;
   for (std::size_t i = 1; i + 1 < rec.frames.size(); ++i) {
