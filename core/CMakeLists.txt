@@ -6,6 +6,7 @@ add_library(cep_core STATIC
   src/recording.cpp
   src/recording_csv.cpp
   src/feature_extractor.cpp
+  src/motion_features.cpp
   src/contact_event.cpp
   src/threshold_detector.cpp
   src/distance_detector.cpp

@@ -248,7 +248,7 @@ int runInspect(const std::filesystem::path& model, std::ostream& out) {
       << (a.classifier_input == ClassifierInput::kDeviation      ? " (tau_ext and w minus the reference run's)"
           : a.classifier_input == ClassifierInput::kTauDeviation ? " (tau_ext minus the reference run's, w as measured)"
                                                                  : "")
-      << '\n';
+      << (a.motion_features ? ", with the planned-motion features" : "") << '\n';
   std::string cols;
   for (const auto& c : a.channels.columnNames()) cols += (cols.empty() ? "" : ",") + c;
   out << "channels         " << cols << '\n';

@@ -1,5 +1,6 @@
 #include "cep/core/contact_event_pipeline.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -65,6 +66,17 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
     if (!reference_->channels.covers(a.dbm->channels())) {
       throw InvalidArgument("pipeline: the reference run lacks channels " + reference_->channels.missing(a.dbm->channels()));
     }
+    if (a.motion_features) {
+      ChannelSet motion_channels;
+      motion_channels.tau = a.channels.tau & a.channels.joint;
+      motion_channels.joint = motion_channels.tau;
+      if (!reference_->channels.covers(motion_channels)) {
+        throw InvalidArgument("pipeline: the reference run lacks channels " +
+                              reference_->channels.missing(motion_channels) + " (the model's planned-motion features)");
+      }
+      motion_.emplace(a.features, a.channels);
+      classifier_features_.assign(extractor_.featureCount() + kMotionFeatureCount, 0.0);
+    }
     reference_rate_hz_ = reference_->sampleRateHz();
     if (std::abs(reference_rate_hz_ - a.features.sample_rate_hz) > 1e-6 * a.features.sample_rate_hz) {
       throw InvalidArgument("pipeline: the reference run is sampled at " + std::to_string(reference_rate_hz_) +
@@ -79,6 +91,7 @@ void ContactEventPipeline::setVerdictFilter(const VerdictFilterConfig& filter) {
 
 void ContactEventPipeline::reset() noexcept {
   extractor_.reset();
+  if (motion_) motion_->reset();
   policy_.reset();
   step_ = PipelineStep{};
   started_ = false;
@@ -114,6 +127,7 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   s.window_ready = a.classifier_input == ClassifierInput::kSensors
                        ? extractor_.push(frame)
                        : extractor_.push(deviationFrame(frame, *ref, deviationOf(a.classifier_input)));
+  if (motion_) motion_->push(frame, *ref);  // same window length: ready together with the extractor
   s.classified = false;
   s.probability.fill(0.0);
   s.distance = 0.0;
@@ -139,7 +153,14 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   s.frame_verdict = ContactClass::kNone;
   const bool run_classifier = a.method == DetectionMethod::kHybrid ? dbm_flag : s.detected;
   if (run_classifier && s.window_ready) {
-    s.frame_verdict = model_->classifier().classify(extractor_.features(), workspace_, s.probability);
+    std::span<const double> features = extractor_.features();
+    if (motion_) {
+      std::copy(features.begin(), features.end(), classifier_features_.begin());
+      std::copy(motion_->features().begin(), motion_->features().end(),
+                classifier_features_.begin() + static_cast<std::ptrdiff_t>(features.size()));
+      features = classifier_features_;
+    }
+    s.frame_verdict = model_->classifier().classify(features, workspace_, s.probability);
     s.verdict = filter_.update(s.frame_verdict, s.probability);
     s.classified = true;
     // HYBRID: a deviation the DBM classifier rejects as no human contact, while the threshold

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cep/core/error.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/sha256.hpp"
 
 namespace cep {
@@ -251,8 +252,12 @@ void ModelArtifact::validate() const {
   } catch (const Error& e) {
     bad("feature config: " + reason(e));
   }
-  const auto expected = featureNames(channels);
-  if (expected.empty()) bad("the channel set yields no features");
+  if (featureNames(channels).empty()) bad("the channel set yields no features");
+  if (motion_features && method == DetectionMethod::kTbm) {
+    bad("planned-motion features need a reference run: method dbm or hybrid, not tbm");
+  }
+  if (motion_features && !hasMotionJoints(channels)) bad("planned-motion features need a joint with tau_ext and q");
+  const auto expected = classifierFeatureNames(channels, motion_features);
   if (feature_names != expected) {
     bad("feature names do not match the channel set (" + std::to_string(feature_names.size()) + " stored, " +
         std::to_string(expected.size()) + " expected for channels)");
@@ -335,8 +340,9 @@ bool ModelArtifact::operator==(const ModelArtifact& o) const {
                   a->relativeTolerance() == b->relativeTolerance());
   };
   return method == o.method && features == o.features && classifier_input == o.classifier_input &&
-         channels == o.channels && feature_names == o.feature_names && normalizer == o.normalizer &&
-         same_tbm(tbm, o.tbm) && same_dbm(dbm, o.dbm) && merge_gap == o.merge_gap && svm == o.svm && info == o.info;
+         motion_features == o.motion_features && channels == o.channels && feature_names == o.feature_names &&
+         normalizer == o.normalizer && same_tbm(tbm, o.tbm) && same_dbm(dbm, o.dbm) && merge_gap == o.merge_gap &&
+         svm == o.svm && info == o.info;
 }
 
 std::string serializeArtifact(const ModelArtifact& a) {
@@ -346,6 +352,7 @@ std::string serializeArtifact(const ModelArtifact& a) {
   j["method"] = std::string(toString(a.method));
   j["features"] = toJson(a.features);
   j["classifier_input"] = std::string(toString(a.classifier_input));
+  if (a.motion_features) j["motion_features"] = true;
   j["channels"] = toJson(a.channels);
   j["feature_names"] = a.feature_names;
   j["normalizer"] = {{"min", a.normalizer.min()}, {"max", a.normalizer.max()}};
@@ -414,6 +421,10 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
     const auto c = parseClassifierInput(input);
     if (!c) fail(source, "/classifier_input '" + input + "' is not one of sensors, deviation, tau_deviation");
     a.classifier_input = *c;
+  }
+  if (j.contains("motion_features")) {
+    if (!j["motion_features"].is_boolean()) fail(source, "/motion_features must be true or false");
+    a.motion_features = j["motion_features"].get<bool>();
   }
   a.channels = channelsFromColumns(getStrings(j, "channels", "", source), source);
   a.feature_names = getStrings(j, "feature_names", "", source);

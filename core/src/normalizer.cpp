@@ -46,6 +46,19 @@ Normalizer Normalizer::fit(const FeatureMatrix& x) {
   return Normalizer(std::move(lo), std::move(hi));
 }
 
+Normalizer Normalizer::weighted(std::size_t first, double weight) const {
+  if (first > size()) {
+    throw InvalidArgument("Normalizer::weighted: first feature " + std::to_string(first) + " is past the " +
+                          std::to_string(size()) + " features");
+  }
+  if (!std::isfinite(weight) || !(weight >= 1.0)) {
+    throw InvalidArgument("Normalizer::weighted: weight must be finite and >= 1, got " + std::to_string(weight));
+  }
+  std::vector<double> max = max_;
+  for (std::size_t j = first; j < max.size(); ++j) max[j] = min_[j] + (max_[j] - min_[j]) / weight;
+  return Normalizer(min_, std::move(max));
+}
+
 void Normalizer::apply(std::span<double> x) const {
   if (x.size() != min_.size()) {
     throw InvalidArgument("Normalizer::apply: vector has " + std::to_string(x.size()) + " features, expected " +

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "cep/core/error.hpp"
@@ -17,6 +18,14 @@ void VerdictFilterConfig::validate() const {
   }
   if (mode != VerdictFilterMode::kEvidence && mode != VerdictFilterMode::kVote) {
     throw InvalidArgument("verdict filter: unknown mode " + std::to_string(static_cast<int>(mode)));
+  }
+  if (std::isnan(impact_window_s) || !(impact_window_s > 0.0)) {
+    throw InvalidArgument(
+        "verdict filter: impact_window_s must be > 0 (infinite: collisions always stop at once), got " +
+        std::to_string(impact_window_s));
+  }
+  if (std::isfinite(impact_window_s) && mode == VerdictFilterMode::kEvidence && time_constant_s <= 0.0) {
+    throw InvalidArgument("verdict filter: a finite impact_window_s needs time_constant_s > 0 (or the vote mode)");
   }
   if (decision_delay_s > 0.0 && mode == VerdictFilterMode::kEvidence && time_constant_s <= 0.0) {
     throw InvalidArgument("verdict filter: decision_delay_s needs time_constant_s > 0 (or the vote mode)");
@@ -40,6 +49,9 @@ VerdictFilter::VerdictFilter(const VerdictFilterConfig& config, double sample_ra
   const double dt = 1.0 / sample_rate_hz;
   decay_ = config_.time_constant_s > 0.0 ? std::exp(-dt / config_.time_constant_s) : 0.0;
   delay_frames_ = static_cast<std::size_t>(std::llround(config_.decision_delay_s / dt));
+  impact_frames_ = std::isfinite(config_.impact_window_s)
+                       ? std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(config_.impact_window_s / dt)))
+                       : std::numeric_limits<std::size_t>::max();
 }
 
 ContactClass VerdictFilter::update(ContactClass frame_verdict,
@@ -55,7 +67,9 @@ ContactClass VerdictFilter::update(ContactClass frame_verdict,
       if (known_[c]) evidence_[c] = decay_ * evidence_[c] + std::log(std::max(probability[c], 1e-9));
     }
   }
-  if (config_.collision_immediate && frame_verdict == ContactClass::kCollision) return frame_verdict;
+  if (config_.collision_immediate && frame_verdict == ContactClass::kCollision && event_frames_ <= impact_frames_) {
+    return frame_verdict;
+  }
   std::size_t best = first_known_;
   if (vote) {
     // The most-named class other than none; none while no window has named one.

@@ -9,6 +9,7 @@
 #include "cep/core/contact_event.hpp"
 #include "cep/core/error.hpp"
 #include "cep/core/evaluation.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/core/threshold_detector.hpp"
 #include "cep/core/training_set.hpp"
@@ -345,6 +346,45 @@ TEST(ContactEventPipeline, DeviationInputClassifiesTheExecutionMinusTheReference
     }
     EXPECT_GT(classified, 100U);
     EXPECT_GT(differs_from_raw, classified / 2);  // the input matters: not the sensors' windows
+  }
+}
+
+TEST(ContactEventPipeline, MotionFeaturesFollowTheWindowFeaturesAsOffline) {
+  // Independent path: batch window features, batch planned-motion features against the same
+  // reference, the stored (weighed) normaliser and libsvm's own svm_predict_probability.
+  const ModelArtifact a = test::motionTestArtifact();
+  ASSERT_EQ(a.feature_names.size(), kFullFeatureCount + kMotionFeatureCount);
+  const Recording& rec = task().collision;
+  const FeatureMatrix x = appendColumns(extractFeatures(rec, a.features),
+                                        extractMotionFeatures(rec, task().free_air, a.features, a.channels));
+  const SvmModel libsvm = SvmModel::fromData(a.svm);
+  const auto model = std::make_shared<const PipelineModel>(a);
+  ContactEventPipeline p(model, kFullRobot, {}, std::make_shared<const Recording>(task().free_air));
+  p.setVerdictFilter({.time_constant_s = 0.0});
+  std::size_t classified = 0, weighed_differently = 0;
+  std::vector<double> prob(a.svm.label.size());
+  for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+    const PipelineStep& s = p.process(rec.frames[i]);
+    if (!s.classified) continue;
+    ++classified;
+    const auto r = x.row(i - (a.features.window - 1));
+    std::vector<double> row(r.begin(), r.end());
+    a.normalizer.apply(std::span<double>(row));
+    EXPECT_EQ(toId(s.frame_verdict), libsvm.predictProbability(row, prob)) << i;
+    for (std::size_t k = 0; k < prob.size(); ++k)
+      EXPECT_NEAR(s.probability[static_cast<std::size_t>(a.svm.label[k])], prob[k], 1e-9) << i;
+    for (std::size_t k = kFullFeatureCount; k < row.size(); ++k) weighed_differently += std::abs(row[k]) > 1.0 ? 1 : 0;
+  }
+  EXPECT_GT(classified, 100u);
+  EXPECT_GT(weighed_differently, 0u);  // the weight stretched them past [0, 1]
+  // A reference without joint angles cannot give the planned motion.
+  Recording no_q = task().free_air;
+  no_q.channels.joint.reset();
+  try {
+    ContactEventPipeline bad(model, kFullRobot, {}, std::make_shared<const Recording>(no_q));
+    FAIL() << "a reference without q was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("lacks channels q1"), std::string::npos) << e.what();
   }
 }
 

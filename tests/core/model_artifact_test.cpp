@@ -8,6 +8,7 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/fast_svm_predictor.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/sha256.hpp"
 #include "support/test_model.hpp"
 
@@ -204,6 +205,37 @@ TEST(ModelArtifact, DeviationInputNeedsAReferenceRun) {
   expectModelError(editedJson([](json& x) { x["classifier_input"] = "deviation"; }), "needs a reference run");
   expectModelError(editedJson([](json& x) { x["classifier_input"] = "tau_deviation"; }),
                    "classifier input 'tau_deviation' needs a reference run");
+}
+
+// The planned-motion features are part of the model; an artifact without the field reads as
+// without them, and a model without them does not mention it.
+TEST(ModelArtifact, MotionFeaturesRoundTripAndNeedAReferenceRun) {
+  const ModelArtifact a = test::motionTestArtifact();
+  const std::string bytes = serializeArtifact(a);
+  const json j = json::parse(payloadOf(bytes));
+  EXPECT_EQ(j["motion_features"], true);
+  EXPECT_EQ(j["feature_names"].back(), "deviation_work");
+  const ModelArtifact back = parseArtifact(bytes);
+  EXPECT_TRUE(back.motion_features);
+  EXPECT_TRUE(back == a);
+  EXPECT_FALSE(json::parse(payloadOf(serializeArtifact(dbmArtifact()))).contains("motion_features"));
+  // Names without the motion block, or the flag without the names, do not validate.
+  ModelArtifact no_flag = a;
+  no_flag.motion_features = false;
+  EXPECT_THROW(no_flag.validate(), ModelError);
+  ModelArtifact tbm = tbmArtifact();
+  tbm.motion_features = true;
+  tbm.feature_names = classifierFeatureNames(tbm.channels, true);
+  try {
+    tbm.validate();
+    FAIL() << "a TBM model with planned-motion features validated";
+  } catch (const ModelError& e) {
+    EXPECT_NE(std::string(e.what()).find("planned-motion features need a reference run"), std::string::npos)
+        << e.what();
+  }
+  json bad = j;
+  bad["motion_features"] = "yes";
+  expectModelError(withPayload(bad.dump()), "/motion_features must be true or false");
 }
 
 TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {

@@ -35,6 +35,26 @@ TEST(Normalizer, ApplyMapsTrainingRangeAffinelyToUnitInterval) {
   EXPECT_EQ(ends, (std::vector<double>{0.0, 1.0}));
 }
 
+TEST(Normalizer, WeightedStretchesTheLastFeaturesTrainingRangeToTheWeight) {
+  const Normalizer n({1.0, -2.0, 0.0}, {3.0, 4.0, 0.0});
+  const Normalizer w = n.weighted(1, 10.0);
+  EXPECT_EQ(w.min(), n.min());
+  std::vector<double> x{2.5, 1.0, 0.0};
+  w.apply(x);
+  EXPECT_DOUBLE_EQ(x[0], 0.75);                        // before `first`: unchanged
+  EXPECT_NEAR(x[1], 10.0 * (1.0 + 2.0) / 6.0, 1e-12);  // 5 = ten times the plain 0.5
+  EXPECT_EQ(x[2], 0.0);                                // a constant feature stays at 0
+  std::vector<double> top{3.0, 4.0, 0.0};
+  w.apply(top);
+  EXPECT_NEAR(top[1], 10.0, 1e-12);
+  EXPECT_EQ(n.weighted(3, 5.0), n);  // nothing from the end on
+  EXPECT_EQ(n.weighted(0, 1.0), n);
+  EXPECT_THROW(n.weighted(4, 2.0), InvalidArgument);
+  EXPECT_THROW(n.weighted(1, 0.5), InvalidArgument);
+  EXPECT_THROW(n.weighted(1, std::numeric_limits<double>::infinity()), InvalidArgument);
+  EXPECT_THROW(n.weighted(1, std::numeric_limits<double>::quiet_NaN()), InvalidArgument);
+}
+
 TEST(Normalizer, ConstantFeatureMapsToZero) {
   const Normalizer n = Normalizer::fit(matrix({{7.0, 1.0}, {7.0, 2.0}}));
   std::vector<double> x{7.0, 1.5};

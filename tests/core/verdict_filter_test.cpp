@@ -82,6 +82,28 @@ TEST(VerdictFilter, CollisionWindowIsAtOnceOnlyWhenImmediate) {
   EXPECT_EQ(weighed.update(ContactClass::kCollision, coll), ContactClass::kTaskContact);
 }
 
+TEST(VerdictFilter, ImpactWindowKeepsCollisionsAtOnceOnlyEarlyInTheEvent) {
+  const P control{0.05, 0.05, 0.85, 0.05}, coll{0.05, 0.05, 0.2, 0.7};
+  // 0.02 s at 500 Hz: the first 10 classified frames of an event.
+  VerdictFilter f({.time_constant_s = 1.0, .impact_window_s = 0.02}, kRate, kTbmClasses);
+  for (int i = 0; i < 9; ++i) f.update(ContactClass::kControlContact, control);
+  EXPECT_EQ(f.update(ContactClass::kCollision, coll), ContactClass::kCollision);  // frame 10: still the impact
+  f.endEvent();
+  for (int i = 0; i < 10; ++i) f.update(ContactClass::kControlContact, control);
+  // Frame 11 on: one collision window does not outweigh the event's control evidence...
+  EXPECT_EQ(f.update(ContactClass::kCollision, coll), ContactClass::kControlContact);
+  // ...a sustained run of them does.
+  ContactClass v = ContactClass::kNone;
+  int frames = 1;
+  for (; frames < 2000 && v != ContactClass::kCollision; ++frames) v = f.update(ContactClass::kCollision, coll);
+  EXPECT_EQ(v, ContactClass::kCollision);
+  EXPECT_GT(frames, 2);
+  // The default is the thesis' behaviour: a collision window stops at once, however late.
+  VerdictFilter always({.time_constant_s = 1.0}, kRate, kTbmClasses);
+  for (int i = 0; i < 1000; ++i) always.update(ContactClass::kControlContact, control);
+  EXPECT_EQ(always.update(ContactClass::kCollision, coll), ContactClass::kCollision);
+}
+
 TEST(VerdictFilter, DecisionDelayHoldsBackTaskAndControlButNotCollision) {
   VerdictFilter f({.time_constant_s = 0.1, .decision_delay_s = 0.01}, kRate, kTbmClasses);  // 5 frames
   const P control{0.05, 0.1, 0.8, 0.05};
@@ -146,6 +168,9 @@ TEST(VerdictFilter, RejectsBadConfigsNamingTheField) {
       {{.time_constant_s = nan}, "time_constant_s"},
       {{.time_constant_s = 0.1, .decision_delay_s = -1.0}, "decision_delay_s"},
       {{.time_constant_s = 0.0, .decision_delay_s = 0.1}, "decision_delay_s needs time_constant_s"},
+      {{.time_constant_s = 0.1, .impact_window_s = 0.0}, "impact_window_s"},
+      {{.time_constant_s = 0.1, .impact_window_s = nan}, "impact_window_s"},
+      {{.time_constant_s = 0.0, .impact_window_s = 0.2}, "impact_window_s needs time_constant_s"},
   };
   for (const auto& [config, field] : bad) {
     try {

@@ -2,6 +2,7 @@
 
 #include "cep/core/distance_detector.hpp"
 #include "cep/core/feature_extractor.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/core/threshold_detector.hpp"
 #include "cep/core/training_set.hpp"
@@ -70,8 +71,28 @@ ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed, co
   return a;
 }
 
-void fitTestClassifier(ModelArtifact& a, const TrainingSet& set) {
+ModelArtifact motionTestArtifact(std::uint32_t seed, double weight) {
+  ModelArtifact a = trainedTestArtifact(DetectionMethod::kDbm, seed);
+  const SyntheticTask task = syntheticTask(seed);
+  a.motion_features = true;
+  a.feature_names = classifierFeatureNames(a.channels, true);
+  TrainingSet set;
+  const Recording* runs[] = {&task.control, &task.collision};
+  for (std::size_t i = 0; i < 2; ++i) {
+    const Recording& r = *runs[i];
+    const FeatureMatrix x =
+        appendColumns(extractFeatures(r, a.features), extractMotionFeatures(r, task.free_air, a.features, a.channels));
+    appendEventWindows(set, r, x, a.features.window - 1, a.dbm->detect(r, task.free_air, a.merge_gap),
+                       recordingClass(r), 4, i);
+  }
+  fitTestClassifier(a, set, weight);
+  return a;
+}
+
+void fitTestClassifier(ModelArtifact& a, const TrainingSet& set, double motion_weight) {
   a.normalizer = Normalizer::fit(set.x);
+  // As the trainer does: the planned-motion features weighed up.
+  if (a.motion_features) a.normalizer = a.normalizer.weighted(a.normalizer.size() - kMotionFeatureCount, motion_weight);
   FeatureMatrix scaled = set.x;
   a.normalizer.apply(scaled);
   SvmParams p;

@@ -25,7 +25,12 @@ SyntheticTask syntheticTask(std::uint32_t seed, double duration_s = 8.0, double 
 ModelArtifact trainedTestArtifact(DetectionMethod method, std::uint32_t seed = 7,
                                   const ChannelSet& channels = ChannelSet::all());
 
+/// A DBM artifact as trainedTestArtifact(kDbm, seed) whose windows also carry the planned-motion
+/// features against the free-air run (motion_features.hpp), normalised with `weight`.
+ModelArtifact motionTestArtifact(std::uint32_t seed = 7, double weight = 10.0);
+
 /// Fits `a`'s normaliser and RBF SVM (C = 8, gamma = 1/128, with probabilities) to `set`.
-void fitTestClassifier(ModelArtifact& a, const TrainingSet& set);
+/// With a.motion_features, the planned-motion features are normalised to [0, motion_weight].
+void fitTestClassifier(ModelArtifact& a, const TrainingSet& set, double motion_weight = 1.0);
 
 }  // namespace cep::test

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "cep/core/error.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/threshold_detector.hpp"
 #include "trainer/trainer_test_data.hpp"
 
@@ -253,6 +254,43 @@ TEST(Labelling, DbmDeviationInputTakesTheWindowsOfTheRecordingMinusItsReference)
   Fixture t(DetectionMethod::kTbm);
   t.config.classifier_input = ClassifierInput::kTauDeviation;
   EXPECT_THROW(labelRecordings(t.inputs, t.config), InvalidArgument);
+}
+
+// The planned-motion features follow each window's own features: the same rows, labels and
+// window features, then extractMotionFeatures of the recording against its reference.
+TEST(Labelling, DbmMotionFeaturesFollowEveryWindowsOwnFeatures) {
+  Fixture f(DetectionMethod::kDbm);
+  f.config.classifier_input = ClassifierInput::kTauDeviation;
+  const Labelling plain = labelRecordings(f.inputs, f.config);
+  f.config.motion_features = true;
+  const Labelling motion = labelRecordings(f.inputs, f.config);
+  ASSERT_GT(motion.set.size(), 50U);
+  ASSERT_EQ(motion.set.x.cols(), plain.set.x.cols() + kMotionFeatureCount);
+  EXPECT_EQ(motion.set.y, plain.set.y);
+  EXPECT_EQ(motion.set.sample, plain.set.sample);
+  const FeatureConfig fc = f.config.features;
+  std::size_t checked = 0;
+  for (std::size_t g = 0; g < f.inputs.size(); ++g) {
+    const LabellingInput& in = f.inputs[g];
+    if (in.reference == nullptr) continue;
+    const FeatureMatrix m = extractMotionFeatures(*in.recording, *in.reference, fc, f.config.channels);
+    for (std::size_t row = 0; row < motion.set.size(); ++row) {
+      if (motion.set.group[row] != g) continue;
+      const std::size_t r = motion.set.sample[row] - (fc.window - 1);
+      for (std::size_t c = 0; c < plain.set.x.cols(); ++c) ASSERT_EQ(motion.set.x(row, c), plain.set.x(row, c));
+      for (std::size_t k = 0; k < kMotionFeatureCount; ++k)
+        ASSERT_EQ(motion.set.x(row, plain.set.x.cols() + k), m(r, k)) << in.name << " row " << row;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, motion.set.size());
+  Fixture t(DetectionMethod::kTbm);
+  t.config.motion_features = true;
+  EXPECT_THROW(labelRecordings(t.inputs, t.config), InvalidArgument);
+  // TBM has no reference to be tolerant against either (the training spec refuses it too).
+  Fixture tol(DetectionMethod::kTbm);
+  tol.config.dbm_relative_tolerance = 0.1;
+  EXPECT_THROW(labelRecordings(tol.inputs, tol.config), InvalidArgument);
 }
 
 // A task whose reference run contains its own contacts (thesis §2.2): DBM finds the human

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cep/core/model_artifact.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
 #include "support/cli_run.hpp"
@@ -462,11 +463,12 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
   EXPECT_NE(delay.err.find("decision_delay_s needs time_constant_s"), std::string::npos) << delay.err;
 }
 
-TEST_F(TrainerCliTest, DeviationInputAndRelativeToleranceAreStoredInTheArtifactAndRefusedForTbm) {
+TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArtifactAndRefusedForTbm) {
   const fs::path recs = writeCollection("recs");
   const CliRun t =
       reg("train --recordings " + recs.string() +
-          " --method hybrid --classifier-input deviation --dbm-relative-tolerance 0.1" + kFast + "--quiet");
+          " --method hybrid --classifier-input deviation --dbm-relative-tolerance 0.1 --motion-features true" + kFast +
+          "--quiet");
   ASSERT_EQ(t.exit_code, 0) << where(t);
   const fs::path artifact = dir_ / "m.cepmodel";
   ASSERT_EQ(reg("export 1 --out " + artifact.string()).exit_code, 0);
@@ -475,10 +477,23 @@ TEST_F(TrainerCliTest, DeviationInputAndRelativeToleranceAreStoredInTheArtifactA
   EXPECT_EQ(loaded.classifier_input, ClassifierInput::kDeviation);
   ASSERT_TRUE(loaded.dbm.has_value());
   EXPECT_EQ(loaded.dbm->relativeTolerance(), 0.1);
-  // The held-out replay runs the deviation model (against each recording's reference).
-  const CliRun ev = reg("evaluate 1 --split all");
-  EXPECT_EQ(ev.exit_code, 0) << where(ev);
-  EXPECT_NE(ev.out.find("verdict at onset + 300 ms"), std::string::npos) << where(ev);
+  EXPECT_TRUE(loaded.motion_features);
+  EXPECT_EQ(loaded.feature_names, classifierFeatureNames(loaded.channels, true));
+  // The held-out replay runs the deviation model (against each recording's reference), with
+  // the default event filter and with collisions at once only in the first 0.2 s of an event.
+  for (const std::string extra : {"", " --impact-window 0.2"}) {
+    const CliRun ev = reg("evaluate 1 --split all" + extra);
+    EXPECT_EQ(ev.exit_code, 0) << where(ev);
+    EXPECT_NE(ev.out.find("verdict at onset + 300 ms"), std::string::npos) << where(ev);
+  }
+  EXPECT_NE(reg("evaluate 1 --split all --impact-window 0").exit_code, 0);
+  const CliRun no_filter = reg("evaluate 1 --split all --filter 0 --impact-window 0.2");
+  EXPECT_EQ(no_filter.exit_code, 2) << where(no_filter);
+  EXPECT_NE(no_filter.err.find("impact_window_s needs time_constant_s"), std::string::npos) << no_filter.err;
+  const CliRun tbm_motion = reg("train --method tbm --motion-features true" + kFast + "--quiet");
+  EXPECT_NE(tbm_motion.exit_code, 0) << where(tbm_motion);
+  EXPECT_NE((tbm_motion.out + tbm_motion.err).find("motion_features needs a reference run"), std::string::npos)
+      << where(tbm_motion);
   const CliRun tbm = reg("train --method tbm --classifier-input deviation" + kFast + "--quiet");
   EXPECT_NE(tbm.exit_code, 0) << where(tbm);
   EXPECT_NE((tbm.out + tbm.err).find("needs a reference run"), std::string::npos) << where(tbm);
@@ -570,7 +585,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
                  "log2_gamma": [-7, -3], "seed": 77, "threads": 2, "split": "train"})");
   const CliRun r = reg("train --recordings " + recs.string() + " --spec " + spec.string() +
                        " --folds 3 --split all --dbm-threshold-factor 0.5 --dbm-none-factor 1"
-                       " --dbm-repeatability-scales false --label-contact-tails true --quiet");
+                       " --dbm-repeatability-scales false --label-contact-tails true --motion-weight 3 --quiet");
   ASSERT_EQ(r.exit_code, 0) << where(r);
   EXPECT_NE(r.out.find("3-fold CV"), std::string::npos) << r.out;
 
@@ -588,6 +603,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   EXPECT_EQ(s["dbm_none_factor"], 1.0);
   EXPECT_EQ(s["dbm_repeatability_scales"], false);
   EXPECT_EQ(s["label_contact_tails"], true);
+  EXPECT_EQ(s["motion_weight"], 3.0);
   EXPECT_EQ(s["classifier_input"], "sensors");
   ASSERT_TRUE(db.model(1));
   EXPECT_EQ(json::parse(db.model(1)->metrics_json)["cv"]["grouped"]["folds"], 3);

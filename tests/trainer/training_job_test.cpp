@@ -38,6 +38,8 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
   EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
   EXPECT_FALSE(d.label_contact_tails);      // SPEC §6: a window's newest sample labels it
+  EXPECT_FALSE(d.motion_features);          // SPEC §4: the window features only
+  EXPECT_EQ(d.motion_weight, 10.0);
   EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
   EXPECT_FALSE(d.dbm_repeatability_scales);                  // SPEC §5: the free-air spread
   EXPECT_EQ(d.dbm_relative_tolerance, 0.0);                  // SPEC §5: the distance as defined
@@ -47,6 +49,8 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   s.train_unlabelled_contact = false;
   s.contact_horizon_s = 0.5;
   s.label_contact_tails = true;
+  s.motion_features = true;
+  s.motion_weight = 4.0;
   s.dbm_threshold_factor = 0.5;
   s.dbm_repeatability_scales = true;
   s.dbm_relative_tolerance = 0.1;
@@ -60,6 +64,8 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_FALSE(back.train_unlabelled_contact);
   EXPECT_EQ(back.contact_horizon_s, 0.5);
   EXPECT_TRUE(back.label_contact_tails);
+  EXPECT_TRUE(back.motion_features);
+  EXPECT_EQ(back.motion_weight, 4.0);
   EXPECT_EQ(back.dbm_threshold_factor, 0.5);
   EXPECT_TRUE(back.dbm_repeatability_scales);
   EXPECT_EQ(back.dbm_relative_tolerance, 0.1);
@@ -101,6 +107,12 @@ TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
   EXPECT_NE(
       message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),
       std::string::npos);
+  EXPECT_NE(message(R"({"method": "tbm", "motion_features": true})").find("motion_features needs a reference run"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"method": "dbm", "motion_features": 1})").find("$.motion_features: expected true or false"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"method": "dbm", "motion_weight": 0.5})").find("motion_weight must be in [1, 100]"),
+            std::string::npos);
   EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
   EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }

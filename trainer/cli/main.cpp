@@ -70,6 +70,17 @@ int main(int argc, char** argv) {
                        "Windows just past a contact that still hold it take its label, not none (false = SPEC) "
                        "(true/false)")
           ->capture_default_str();
+  auto* motion_opt =
+      train
+          ->add_option("--motion-features", to.spec.motion_features,
+                       "DBM/HYBRID: add the planned-motion features (plan_speed, plan_work, plan_cos) to every window "
+                       "(false = SPEC) (true/false)")
+          ->capture_default_str();
+  auto* motion_weight_opt =
+      train
+          ->add_option("--motion-weight", to.spec.motion_weight,
+                       "With --motion-features: their normalised range is [0, W] instead of [0, 1]")
+          ->capture_default_str();
   auto* dbm_factor_opt =
       train->add_option("--dbm-threshold-factor", to.spec.dbm_threshold_factor,
                         "DBM online threshold as a multiple of the mean distance at the training changepoints (1 = SPEC)")
@@ -129,6 +140,7 @@ int main(int argc, char** argv) {
   double eval_filter = -1.0;
   bool eval_filter_collisions = false;
   double eval_delay = -1.0;
+  double eval_impact = -1.0;
   std::string eval_filter_mode;
   auto* evaluate = app.add_subcommand("evaluate", "Replay held-out recordings through a model (SPEC §7 metrics)");
   evaluate->add_option("version", eo.version, "Model version (0 = the active model)")->capture_default_str();
@@ -147,6 +159,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"evidence", "vote"}));
   evaluate->add_flag("--filter-collisions", eval_filter_collisions,
                      "Let the event filter weigh collision verdicts too (default: a collision window stops at once)");
+  evaluate
+      ->add_option("--impact-window", eval_impact,
+                   "Event filter: a collision window stops at once only this long after an event starts [s], "
+                   "later ones go through the evidence (default: always at once)")
+      ->check(CLI::PositiveNumber);
   evaluate->add_option("--decision-delay", eval_delay, "Event filter: hold back task/control verdicts this long after an event starts [s]")
       ->check(CLI::NonNegativeNumber);
   std::string reason;
@@ -193,6 +210,8 @@ int main(int argc, char** argv) {
         if (unlabelled_opt->count()) merged.train_unlabelled_contact = to.spec.train_unlabelled_contact;
         if (horizon_opt->count()) merged.contact_horizon_s = to.spec.contact_horizon_s;
         if (tails_opt->count()) merged.label_contact_tails = to.spec.label_contact_tails;
+        if (motion_opt->count()) merged.motion_features = to.spec.motion_features;
+        if (motion_weight_opt->count()) merged.motion_weight = to.spec.motion_weight;
         if (dbm_factor_opt->count()) merged.dbm_threshold_factor = to.spec.dbm_threshold_factor;
         if (none_factor_opt->count()) merged.dbm_none_factor = to.spec.dbm_none_factor;
         if (rep_scales_opt->count()) merged.dbm_repeatability_scales = to.spec.dbm_repeatability_scales;
@@ -228,12 +247,14 @@ int main(int argc, char** argv) {
       if (!eval_json.empty()) eo.json_out = eval_json;
       if (!eval_dump.empty()) eo.dump_dir = eval_dump;
       if (eval_hold >= 0) eo.hold_frames = static_cast<std::size_t>(eval_hold);
-      if (eval_filter >= 0.0 || eval_filter_collisions || eval_delay >= 0.0 || !eval_filter_mode.empty()) {
+      if (eval_filter >= 0.0 || eval_filter_collisions || eval_delay >= 0.0 || eval_impact > 0.0 ||
+          !eval_filter_mode.empty()) {
         cep::VerdictFilterConfig filter;
         if (eval_filter_mode == "vote") filter.mode = cep::VerdictFilterMode::kVote;
         if (eval_filter >= 0.0) filter.time_constant_s = eval_filter;
         filter.collision_immediate = !eval_filter_collisions;
         if (eval_delay >= 0.0) filter.decision_delay_s = eval_delay;
+        if (eval_impact > 0.0) filter.impact_window_s = eval_impact;
         eo.filter = filter;
       }
       return runEvaluate(eo, std::cout);

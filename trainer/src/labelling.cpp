@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "cep/core/error.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/number_format.hpp"
 #include "parallel.hpp"
 
@@ -90,6 +91,8 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     throw InvalidArgument("labelling: dbm_relative_tolerance must be in [0, 1]");
   }
   needsReference(config.dbm_repeatability_scales, "dbm_repeatability_scales");
+  needsReference(config.dbm_relative_tolerance > 0.0, "dbm_relative_tolerance");
+  needsReference(config.motion_features, "motion_features");
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
   }
@@ -188,6 +191,21 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
 
   const bool deviation = dbm && config.classifier_input != ClassifierInput::kSensors;
   const DeviationOf deviation_of = deviationOf(config.classifier_input);
+  // The planned-motion features of a recording's windows, after its window features.
+  const auto withMotion = [&](FeatureMatrix x, const LabellingInput& in, const FeatureConfig& fc) {
+    if (!config.motion_features) return x;
+    if (in.reference == nullptr) {
+      throw InvalidArgument("labelling: recording '" + in.name +
+                            "' has windows but no reference run, which the planned-motion features need");
+    }
+    try {
+      return appendColumns(x, extractMotionFeatures(*in.recording, *in.reference, fc, config.channels));
+    } catch (const InvalidArgument& e) {
+      std::string why = e.what();
+      if (why.rfind("cep: ", 0) == 0) why.erase(0, 5);
+      throw InvalidArgument("labelling: recording '" + in.name + "': " + why);
+    }
+  };
   // Windows, recording by recording (in parallel), merged in input order.
   std::vector<TrainingSet> parts(inputs.size());
   std::size_t done = 0;
@@ -226,7 +244,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       unlabelled.events.clear();
       FeatureConfig fc = config.features;
       fc.sample_rate_hz = r.sampleRateHz();
-      const FeatureMatrix x = extractFeatures(unlabelled, fc, config.channels);
+      const FeatureMatrix x = withMotion(extractFeatures(unlabelled, fc, config.channels), in, fc);
       for (const ReviewedSegment* seg : reviewed) {
         const ContactEvent e[] = {seg->event};
         appendEventWindows(parts[i], unlabelled, x, fc.window - 1, e, seg->label, config.stride, i, false, horizon);
@@ -251,9 +269,10 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       fc.sample_rate_hz = r.sampleRateHz();
       // Free-air runs and contact recordings alike: against their reference when asked.
       const FeatureMatrix x =
-          deviation && in.reference != nullptr
-              ? extractFeatures(deviationRecording(r, *in.reference, deviation_of), fc, config.channels)
-              : extractFeatures(r, fc, config.channels);
+          withMotion(deviation && in.reference != nullptr
+                         ? extractFeatures(deviationRecording(r, *in.reference, deviation_of), fc, config.channels)
+                         : extractFeatures(r, fc, config.channels),
+                     in, fc);
       const std::size_t first = fc.window - 1;
       TrainingSet& part = parts[i];
       // Contact tails: a window holds window - 1 samples before its newest.

@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "cep/core/contact_class.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/normalizer.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/trainer/cross_validation.hpp"
@@ -266,6 +267,7 @@ LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, con
   lc.train_unlabelled_contact = spec.train_unlabelled_contact;
   lc.contact_horizon_s = spec.contact_horizon_s;
   lc.label_contact_tails = spec.label_contact_tails;
+  lc.motion_features = spec.motion_features;
   lc.classifier_input = spec.classifier_input;
   lc.threads = spec.threads;
   if (!spec.reviewed_segments_csv.empty()) lc.reviewed = parseSegmentsCsv(spec.reviewed_segments_csv, "reviewed segments");
@@ -316,6 +318,10 @@ void TrainingSpec::validate() const {
   };
   needsReference(dbm_relative_tolerance > 0.0, "dbm_relative_tolerance");
   needsReference(dbm_repeatability_scales, "dbm_repeatability_scales");
+  needsReference(motion_features, "motion_features");
+  if (!(motion_weight >= 1.0 && motion_weight <= 100.0)) {
+    throw InvalidArgument("training spec: motion_weight must be in [1, 100]");
+  }
   needsReference(classifier_input != ClassifierInput::kSensors,
                  "classifier_input \"" + std::string(toString(classifier_input)) + "\"");
   if (!(contact_horizon_s >= 0.0) || !(contact_horizon_s <= 600.0)) {
@@ -385,6 +391,10 @@ TrainingSpec parseTrainingSpec(std::string_view text) {
       s.contact_horizon_s = getNumber(v, path);
     } else if (key == "label_contact_tails") {
       s.label_contact_tails = getBool(v, path);
+    } else if (key == "motion_features") {
+      s.motion_features = getBool(v, path);
+    } else if (key == "motion_weight") {
+      s.motion_weight = getNumber(v, path);
     } else if (key == "stride") {
       s.stride = getCount(v, path);
     } else if (key == "balance_classes") {
@@ -446,6 +456,8 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
             {"train_unlabelled_contact", s.train_unlabelled_contact},
             {"contact_horizon_s", s.contact_horizon_s},
             {"label_contact_tails", s.label_contact_tails},
+            {"motion_features", s.motion_features},
+            {"motion_weight", s.motion_weight},
             {"classifier_input", std::string(toString(s.classifier_input))},
             {"stride", s.stride},
             {"balance_classes", s.balance_classes},
@@ -509,7 +521,10 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
               std::to_string(prep.inputs.size()) + " recordings in " + fixed(out.seconds_labelling, 1) + " s");
 
   // 2. Normalise; cross-validate the grid with the selecting CV kind.
-  const Normalizer normalizer = Normalizer::fit(set.x);
+  Normalizer normalizer = Normalizer::fit(set.x);
+  // The planned-motion features are the last few of hundreds: weighed up, or the kernel drowns them.
+  if (spec.motion_features)
+    normalizer = normalizer.weighted(normalizer.size() - kMotionFeatureCount, spec.motion_weight);
   FeatureMatrix scaled = set.x;
   normalizer.apply(scaled);
   const SvmParams base = baseParams(spec, set);
@@ -651,7 +666,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
     for (auto& [name, sr] : by_parameter) sweeps.push_back(sr);
     analysis["sweep"] = {{"cv", std::string(toString(spec.select_by))}, {"folds", spec.folds},
                          {"log2_c", best.log2_c}, {"log2_gamma", best.log2_gamma}, {"points", sweep_json}};
-    const std::vector<std::string> names = featureNames(prep.channels);
+    const std::vector<std::string> names = classifierFeatureNames(prep.channels, spec.motion_features);
     phases.report("analysis", static_cast<double>(points.size()) / static_cast<double>(steps), "MRMR ranking");
     const auto mrmr = rankMrmr(scaled, set.y, names);
     phases.checkCancelled();
@@ -684,7 +699,8 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
   a.features = spec.features;
   a.features.sample_rate_hz = prep.sample_rate_hz;
   a.channels = prep.channels;
-  a.feature_names = featureNames(prep.channels);
+  a.feature_names = classifierFeatureNames(prep.channels, spec.motion_features);
+  a.motion_features = spec.motion_features;
   a.normalizer = normalizer;
   a.tbm = labelling.tbm;
   a.dbm = labelling.dbm;

@@ -11,12 +11,15 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <span>
+#include <vector>
 
 #include "cep/core/contact_class.hpp"
 #include "cep/core/fast_svm_predictor.hpp"
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/model_artifact.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/reaction_policy.hpp"
 #include "cep/core/recording.hpp"
 #include "cep/core/verdict_filter.hpp"
@@ -126,6 +129,8 @@ class ContactEventPipeline {
   std::shared_ptr<const Recording> reference_;
   double reference_rate_hz_ = 0.0;
   FeatureExtractor extractor_;
+  std::optional<MotionFeatureWindow> motion_;  ///< the model's planned-motion features, if it has them
+  std::vector<double> classifier_features_;    ///< window then planned-motion features (motion_ only)
   ContactTypeClassifier::Workspace workspace_;
   ReactionPolicy policy_;
   PipelineStep step_;

@@ -70,8 +70,12 @@ struct ModelArtifact {
   /// HYBRID method.
   /// JSON `classifier_input`, absent in artifacts written before it existed (= kSensors).
   ClassifierInput classifier_input = ClassifierInput::kSensors;
+  /// The planned-motion features (motion_features.hpp) follow the window features (beyond
+  /// SPEC §4; needs a DBM or HYBRID model, whose reference run gives the plan). Stored only
+  /// when true, so artifacts without it read as before.
+  bool motion_features = false;
   ChannelSet channels;                         ///< channels the model needs from a stream
-  std::vector<std::string> feature_names;      ///< = featureNames(channels), stored to detect mismatches
+  std::vector<std::string> feature_names;      ///< = classifierFeatureNames(channels, motion_features)
   Normalizer normalizer;                       ///< min-max map of the training set
   std::optional<ThresholdDetector> tbm;        ///< present for kTbm and kHybrid
   std::optional<DistanceDetector> dbm;         ///< present for kDbm and kHybrid

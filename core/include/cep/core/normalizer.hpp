@@ -35,6 +35,12 @@ class Normalizer {
   /// Per-feature maximum of the training set.
   const std::vector<double>& max() const noexcept { return max_; }
 
+  /// The same map with the features from index `first` on stretched to [0, weight] over the
+  /// training range (their max becomes min + (max - min) / weight): an RBF kernel then weighs
+  /// them `weight` times as much per unit of their range as the others. Throws InvalidArgument
+  /// if first > size() or weight is not finite and >= 1.
+  Normalizer weighted(std::size_t first, double weight) const;
+
   /// Normalises one feature vector in place; allocates nothing. Throws InvalidArgument if
   /// x.size() != size(). Input values are not checked for finiteness.
   void apply(std::span<double> x) const;

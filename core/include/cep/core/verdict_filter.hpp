@@ -10,6 +10,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <span>
 
 #include "cep/core/contact_class.hpp"
@@ -36,6 +37,12 @@ struct VerdictFilterConfig {
   /// A window the SVM calls a collision is a collision verdict at once, whatever the evidence
   /// so far: the filter never delays a stop.
   bool collision_immediate = true;
+  /// With collision_immediate: a collision window stops at once only this long after the
+  /// classifier starts on an event [s] (the impact, SPEC §7's first 200 ms of a collision);
+  /// later in the event a collision verdict comes from the evidence like any other class, so
+  /// one window of a long push or pull held against the arm cannot stop it alone. Infinite
+  /// (the default): always at once. Needs an active filter when finite. > 0.
+  double impact_window_s = std::numeric_limits<double>::infinity();
   /// For this long after the classifier starts on an event [s], a task or control verdict is
   /// held back (reported as `none`) while the evidence gathers; collisions are not held back.
   /// Needs an active filter (kVote, or time_constant_s > 0). >= 0.
@@ -70,6 +77,7 @@ class VerdictFilter {
   std::size_t first_known_ = 0;
   double decay_ = 0.0;             // lambda per frame
   std::size_t delay_frames_ = 0;   // decision delay [frames]
+  std::size_t impact_frames_ = 0;  // frames of the impact window (SIZE_MAX: unlimited)
   std::size_t event_frames_ = 0;   // classified frames of the current event
   std::array<double, kContactClassCount> evidence_{};
 };

@@ -89,6 +89,10 @@ struct LabellingConfig {
   /// from the reference run (kDeviation, deviationRecording). A recording without a reference
   /// has no DBM windows either way.
   ClassifierInput classifier_input = ClassifierInput::kSensors;
+  /// DBM/HYBRID: append the planned-motion features (motion_features.hpp, against the
+  /// recording's reference run) to every window (false: SPEC §4's features only).
+  /// docs/training.md has the measured effect.
+  bool motion_features = false;
   unsigned threads = 0;           ///< recordings labelled in parallel (0 = all cores)
   /// Reviewed segments (TBM): a recording named here takes its windows from these segments and
   /// their labels instead of the detector and its ground truth.

@@ -46,6 +46,11 @@ struct TrainingSpec {
   bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
   double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
   bool label_contact_tails = false;      ///< see LabellingConfig::label_contact_tails (false: SPEC §6)
+  bool motion_features = false;  ///< see LabellingConfig::motion_features (false: SPEC §4); stored in the model
+  /// With motion_features: the planned-motion features are normalised to [0, motion_weight]
+  /// instead of [0, 1] (Normalizer::weighted), so the RBF kernel does not drown 4 features among
+  /// 184. In [1, 100]; docs/training.md has the measured choice.
+  double motion_weight = 10.0;
   /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
   /// run (see ClassifierInput; default kSensors, the thesis). Stored in the model artifact.
   ClassifierInput classifier_input = ClassifierInput::kSensors;
