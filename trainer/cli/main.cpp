@@ -73,7 +73,7 @@ int main(int argc, char** argv) {
   auto* motion_opt =
       train
           ->add_option("--motion-features", to.spec.motion_features,
-                       "DBM/HYBRID: add the planned-motion features (plan_speed, plan_work, plan_cos) to every window "
+                       "DBM/HYBRID: add the planned-motion features (plan_speed, plan_work, plan_cos, deviation_work) to every window "
                        "(false = SPEC) (true/false)")
           ->capture_default_str();
   auto* motion_weight_opt =
