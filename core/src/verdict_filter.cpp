@@ -24,6 +24,9 @@ void VerdictFilterConfig::validate() const {
         "verdict filter: impact_window_s must be > 0 (infinite: collisions always stop at once), got " +
         std::to_string(impact_window_s));
   }
+  if (std::isfinite(impact_window_s) && !collision_immediate) {
+    throw InvalidArgument("verdict filter: a finite impact_window_s needs collision_immediate (it limits it)");
+  }
   if (std::isfinite(impact_window_s) && mode == VerdictFilterMode::kEvidence && time_constant_s <= 0.0) {
     throw InvalidArgument("verdict filter: a finite impact_window_s needs time_constant_s > 0 (or the vote mode)");
   }
@@ -49,7 +52,8 @@ VerdictFilter::VerdictFilter(const VerdictFilterConfig& config, double sample_ra
   const double dt = 1.0 / sample_rate_hz;
   decay_ = config_.time_constant_s > 0.0 ? std::exp(-dt / config_.time_constant_s) : 0.0;
   delay_frames_ = static_cast<std::size_t>(std::llround(config_.decision_delay_s / dt));
-  impact_frames_ = std::isfinite(config_.impact_window_s)
+  // A window longer than any stream (1e6 s) is no limit; it also keeps llround in range.
+  impact_frames_ = config_.impact_window_s < 1e6
                        ? std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(config_.impact_window_s / dt)))
                        : std::numeric_limits<std::size_t>::max();
 }

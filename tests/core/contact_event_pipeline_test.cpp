@@ -377,7 +377,9 @@ TEST(ContactEventPipeline, MotionFeaturesFollowTheWindowFeaturesAsOffline) {
   }
   EXPECT_GT(classified, 100u);
   EXPECT_GT(weighed_differently, 0u);  // the weight stretched them past [0, 1]
-  // A reference without joint angles cannot give the planned motion.
+  // A reference without joint angles cannot give the planned motion (the DBM, which uses every
+  // model channel, refuses it first), nor one with a non-finite angle (the stream's frames are
+  // checked frame by frame, the reference's when the pipeline is made).
   Recording no_q = task().free_air;
   no_q.channels.joint.reset();
   try {
@@ -386,6 +388,23 @@ TEST(ContactEventPipeline, MotionFeaturesFollowTheWindowFeaturesAsOffline) {
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("lacks channels q1"), std::string::npos) << e.what();
   }
+  Recording nan_q = task().free_air;
+  nan_q.frames[40].q[4] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    ContactEventPipeline bad(model, kFullRobot, {}, std::make_shared<const Recording>(nan_q));
+    FAIL() << "a reference with a NaN angle was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite tau5 or q5 at sample 40"), std::string::npos) << e.what();
+  }
+  // The planned-motion window is part of the stream's state: reset() replays identically.
+  ContactEventPipeline again(model, kFullRobot, {}, std::make_shared<const Recording>(task().free_air));
+  again.setVerdictFilter({.time_constant_s = 0.0});
+  const Replay first = replay(again, rec);
+  again.reset();
+  const Replay second = replay(again, rec);
+  ASSERT_EQ(first.steps.size(), second.steps.size());
+  for (std::size_t i = 0; i < first.steps.size(); ++i)
+    EXPECT_EQ(first.steps[i].probability, second.steps[i].probability) << i;
 }
 
 TEST(ContactEventPipeline, HybridCallsTbmOnlyDeviationsTaskContact) {

@@ -102,6 +102,10 @@ TEST(VerdictFilter, ImpactWindowKeepsCollisionsAtOnceOnlyEarlyInTheEvent) {
   VerdictFilter always({.time_constant_s = 1.0}, kRate, kTbmClasses);
   for (int i = 0; i < 1000; ++i) always.update(ContactClass::kControlContact, control);
   EXPECT_EQ(always.update(ContactClass::kCollision, coll), ContactClass::kCollision);
+  // A window longer than any stream is no limit either (and does not overflow).
+  VerdictFilter huge({.time_constant_s = 1.0, .impact_window_s = 1e300}, kRate, kTbmClasses);
+  for (int i = 0; i < 1000; ++i) huge.update(ContactClass::kControlContact, control);
+  EXPECT_EQ(huge.update(ContactClass::kCollision, coll), ContactClass::kCollision);
 }
 
 TEST(VerdictFilter, DecisionDelayHoldsBackTaskAndControlButNotCollision) {
@@ -171,6 +175,8 @@ TEST(VerdictFilter, RejectsBadConfigsNamingTheField) {
       {{.time_constant_s = 0.1, .impact_window_s = 0.0}, "impact_window_s"},
       {{.time_constant_s = 0.1, .impact_window_s = nan}, "impact_window_s"},
       {{.time_constant_s = 0.0, .impact_window_s = 0.2}, "impact_window_s needs time_constant_s"},
+      {{.time_constant_s = 0.1, .collision_immediate = false, .impact_window_s = 0.2},
+       "impact_window_s needs collision_immediate"},
   };
   for (const auto& [config, field] : bad) {
     try {

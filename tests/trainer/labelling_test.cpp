@@ -287,6 +287,16 @@ TEST(Labelling, DbmMotionFeaturesFollowEveryWindowsOwnFeatures) {
   Fixture t(DetectionMethod::kTbm);
   t.config.motion_features = true;
   EXPECT_THROW(labelRecordings(t.inputs, t.config), InvalidArgument);
+  Fixture no_q(DetectionMethod::kDbm);
+  no_q.config.motion_features = true;
+  no_q.config.channels.joint.reset();
+  try {
+    labelRecordings(no_q.inputs, no_q.config);
+    ADD_FAILURE() << "motion features without joint angles were accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("motion_features need a joint with both tau_ext and q"), std::string::npos)
+        << e.what();
+  }
   // TBM has no reference to be tolerant against either (the training spec refuses it too).
   Fixture tol(DetectionMethod::kTbm);
   tol.config.dbm_relative_tolerance = 0.1;

@@ -93,6 +93,9 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   needsReference(config.dbm_repeatability_scales, "dbm_repeatability_scales");
   needsReference(config.dbm_relative_tolerance > 0.0, "dbm_relative_tolerance");
   needsReference(config.motion_features, "motion_features");
+  if (config.motion_features && !hasMotionJoints(config.channels)) {
+    throw InvalidArgument("labelling: motion_features need a joint with both tau_ext and q in the model's channels");
+  }
   if (!(config.dbm_none_factor > 0.0 && config.dbm_none_factor <= 1.0)) {
     throw InvalidArgument("labelling: dbm_none_factor must be in (0, 1]");
   }

@@ -14,7 +14,11 @@
 /// | `plan_speed` | ‖q̇_ref‖₂ at the newest sample [rad/s] |
 /// | `plan_work`  | Σ_i q̇_ref,i · Δτ_i · Δt [J], the work of the deviation torques along the plan |
 /// | `plan_cos`   | Σ_i q̇_ref,i · Δτ_i / sqrt(Σ_i ‖q̇_ref,i‖² · Σ_i ‖Δτ_i‖²), 0 where either sum is 0 |
-/// The reference is held at its last frame past its end (q̇_ref = 0 there), as in the DBM.
+/// | `deviation_work` | Σ_i (q̇_i − q̇_ref,i) · Δτ_i · Δt [J], q̇ the execution's: the work off the plan |
+/// The reference is held at its last frame past its end (q̇_ref = 0 there), as in the DBM. Like
+/// the speed and work features of SPEC §4, the differences assume equally spaced frames: the
+/// pipeline takes the reference frame at the same trajectory time, so a dropped or repeated
+/// stream frame makes that step's q̇_ref doubled or 0, as it does the execution's own q̇.
 
 #include <array>
 #include <cstddef>
@@ -31,7 +35,7 @@ namespace cep {
 /// Number of planned-motion features.
 inline constexpr std::size_t kMotionFeatureCount = 4;
 
-/// `plan_speed`, `plan_work`, `plan_cos`. Pure function.
+/// `plan_speed`, `plan_work`, `plan_cos`, `deviation_work`. Pure function.
 std::vector<std::string> motionFeatureNames();
 
 /// The classifier's feature names: featureNames(channels), then motionFeatureNames() when

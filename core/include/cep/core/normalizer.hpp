@@ -36,8 +36,8 @@ class Normalizer {
   const std::vector<double>& max() const noexcept { return max_; }
 
   /// The same map with the features from index `first` on stretched to [0, weight] over the
-  /// training range (their max becomes min + (max - min) / weight): an RBF kernel then weighs
-  /// them `weight` times as much per unit of their range as the others. Throws InvalidArgument
+  /// training range (their max becomes min + (max - min) / weight): in an RBF kernel's squared
+  /// distance their terms then count weight² times as much as before. Throws InvalidArgument
   /// if first > size() or weight is not finite and >= 1.
   Normalizer weighted(std::size_t first, double weight) const;
 
