@@ -249,6 +249,13 @@ Prepared prepare(const TrainingSpec& spec, std::span<const TrainingRecording> re
   return p;
 }
 
+// The classifier's normaliser: min-max over the training windows (SPEC §4), with the
+// planned-motion features, the last few of hundreds, weighed up so the kernel does not drown them.
+Normalizer classifierNormalizer(const TrainingSpec& spec, const FeatureMatrix& x) {
+  const Normalizer n = Normalizer::fit(x);
+  return spec.motion_features ? n.weighted(n.size() - kMotionFeatureCount, spec.motion_weight) : n;
+}
+
 LabellingConfig labellingConfig(const TrainingSpec& spec, const Prepared& p, const FeatureConfig& features) {
   LabellingConfig lc;
   // HYBRID runs the DBM classifier; its TBM detector is fitted alongside (see train()).
@@ -521,10 +528,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
               std::to_string(prep.inputs.size()) + " recordings in " + fixed(out.seconds_labelling, 1) + " s");
 
   // 2. Normalise; cross-validate the grid with the selecting CV kind.
-  Normalizer normalizer = Normalizer::fit(set.x);
-  // The planned-motion features are the last few of hundreds: weighed up, or the kernel drowns them.
-  if (spec.motion_features)
-    normalizer = normalizer.weighted(normalizer.size() - kMotionFeatureCount, spec.motion_weight);
+  const Normalizer normalizer = classifierNormalizer(spec, set.x);
   FeatureMatrix scaled = set.x;
   normalizer.apply(scaled);
   const SvmParams base = baseParams(spec, set);
@@ -632,7 +636,7 @@ TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecordin
         const Labelling sl = labelRecordings(prep.inputs, slc);
         windows = sl.set.size();
         FeatureMatrix sx = sl.set.x;
-        Normalizer::fit(sx).apply(sx);
+        classifierNormalizer(spec, sx).apply(sx);
         const std::vector<int> fold = foldsFor(spec.select_by, sl.set, spec.folds, spec.seed);
         GridOptions go;
         go.threads = spec.threads;
