@@ -183,6 +183,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
   std::size_t skipped_total = 0, with_events = 0;
   SeparabilityOptions options;
   options.merge_gap = o.merge_gap;
+  options.motion_features = o.motion_features;
   std::vector<std::size_t> test_recordings;  // indices of recordings of split `test`
   std::map<ContactClass, std::size_t> test_per_class;  // their events per class
   bool has_train = false;
@@ -199,7 +200,26 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
                             channels->missing(l.rec.channels) + "): summaries would not align");
     }
     std::size_t skipped = 0;
-    auto s = summariseEvents(l.rec, index, options, &skipped);
+    // The reference run of the recording's task, a file of the same folder (metadata `reference`).
+    std::optional<Recording> reference;
+    const auto ref_name = l.rec.meta("reference");
+    if (o.motion_features && ref_name && !ref_name->empty()) {
+      // Named with or without its .csv.
+      fs::path ref_path = o.recordings / *ref_name;
+      if (!fs::is_regular_file(ref_path)) ref_path = o.recordings / (*ref_name + ".csv");
+      if (!fs::is_regular_file(ref_path)) {
+        throw InvalidArgument(l.name + ": its reference '" + *ref_name + "' is not a file of " + o.recordings.string());
+      }
+      reference = readRecordingCsv(ref_path);
+    }
+    std::vector<EventSummary> s;
+    try {
+      s = summariseEvents(l.rec, index, options, &skipped, reference ? &*reference : nullptr);
+    } catch (const InvalidArgument& e) {
+      std::string why = e.what();
+      if (why.rfind("cep: ", 0) == 0) why.erase(0, 5);
+      throw InvalidArgument(l.name + ": " + why);
+    }
     skipped_total += skipped;
     if (!s.empty()) ++with_events;
     const std::string detail =
@@ -210,7 +230,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     events.insert(events.end(), std::make_move_iterator(s.begin()), std::make_move_iterator(s.end()));
     return detail;
   });
-  const auto names = summaryNames(*channels);
+  const auto names = summaryNames(*channels, o.motion_features);
   std::vector<std::size_t> window_only(names.size() - kEventDescriptorCount);
   std::iota(window_only.begin(), window_only.end(), std::size_t{0});
 

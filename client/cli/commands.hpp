@@ -63,6 +63,9 @@ struct SeparabilityCliOptions {
   std::size_t merge_gap = 0;                        ///< [samples] bridge same-id event gaps shorter than this
   std::optional<std::string> split;                 ///< only recordings of this split (manifest or metadata `split`)
   std::optional<std::filesystem::path> out;         ///< also write the report as markdown here
+  /// Also summarise the planned-motion features against each recording's reference run (its
+  /// metadata `reference`, a file of the folder)
+  bool motion_features = false;
 };
 /// `cep separability`: best single-threshold rules between two contact classes over the true
 /// contact events of a folder of recordings, in-sample and leave-one-recording-out (markdown on

@@ -75,6 +75,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   separability->add_option("--split", sep_split, "Only recordings of this split (manifest field or metadata `split`)");
   separability->add_option("--out", sep_out, "Also write the report as markdown here");
+  separability->add_flag("--motion-features", sep_opt.motion_features,
+                         "Also the planned-motion features (plan_speed, plan_work, plan_cos, deviation_work) against "
+                         "each recording's reference run (metadata `reference`, a file of the folder)");
 
   StatsCliOptions stats_opt;
   std::string stats_split, stats_out;

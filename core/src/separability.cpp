@@ -8,6 +8,7 @@
 #include <string>
 
 #include "cep/core/error.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/recording_stats.hpp"
 
 namespace cep {
@@ -99,15 +100,16 @@ std::optional<ThresholdRule> bestRuleOf(std::span<const EventSummary> events, Co
 
 }  // namespace
 
-std::vector<std::string> summaryNames(const ChannelSet& channels) {
-  auto names = featureNames(channels);
+std::vector<std::string> summaryNames(const ChannelSet& channels, bool motion) {
+  auto names = classifierFeatureNames(channels, motion);
   names.insert(names.end(),
                {"event_peak_tau_norm", "event_peak_wrist_force", "event_rise_10_90_s", "event_duration_s"});
   return names;
 }
 
 std::vector<EventSummary> summariseEvents(const Recording& r, std::size_t recording_index,
-                                          const SeparabilityOptions& options, std::size_t* skipped) {
+                                          const SeparabilityOptions& options, std::size_t* skipped,
+                                          const Recording* reference) {
   if (!(options.decision_window_s > 0.0) || !std::isfinite(options.decision_window_s)) {
     throw InvalidArgument("separability: decision_window_s must be a positive number of seconds");
   }
@@ -124,6 +126,17 @@ std::vector<EventSummary> summariseEvents(const Recording& r, std::size_t record
   so.merge_gap = options.merge_gap;
   const auto stats = eventStats(r, recording_index, so);  // the classified events, in the same order
   FeatureExtractor fx(config, r.channels);
+  // The planned-motion features of every window of the recording (rows as extractFeatures').
+  FeatureMatrix motion;
+  if (options.motion_features) {
+    bool classified = false;
+    for (const auto& e : events) classified = classified || e.cls.has_value();
+    if (classified && reference == nullptr) {
+      throw InvalidArgument("separability: the planned-motion features need the recording's reference run");
+    }
+    if (classified) motion = extractMotionFeatures(r, *reference, config, r.channels);
+  }
+  const std::size_t n_motion = options.motion_features ? kMotionFeatureCount : 0;
   const std::size_t n_window = config.window;
   const std::size_t n_decision =
       static_cast<std::size_t>(std::ceil(options.decision_window_s * config.sample_rate_hz - 1e-9));
@@ -151,23 +164,28 @@ std::vector<EventSummary> summariseEvents(const Recording& r, std::size_t record
       if (fx.push(r.frames[s]) && s >= lo) {
         const auto f = fx.features();
         rows.insert(rows.end(), f.begin(), f.end());
+        if (n_motion > 0) {
+          const auto m = motion.row(s - (n_window - 1));
+          rows.insert(rows.end(), m.begin(), m.end());
+        }
       }
     }
     EventSummary sum;
     sum.cls = *e.cls;
     sum.recording = recording_index;
     sum.id = e.id;
-    sum.windows = rows.size() / n_features;
-    sum.values.resize(n_features + kEventDescriptorCount);
+    const std::size_t width = n_features + n_motion;
+    sum.windows = rows.size() / width;
+    sum.values.resize(width + kEventDescriptorCount);
     column.resize(sum.windows);
-    for (std::size_t j = 0; j < n_features; ++j) {
-      for (std::size_t w = 0; w < sum.windows; ++w) column[w] = rows[w * n_features + j];
+    for (std::size_t j = 0; j < width; ++j) {
+      for (std::size_t w = 0; w < sum.windows; ++w) column[w] = rows[w * width + j];
       sum.values[j] = percentile(column, 0.5);
     }
-    sum.values[n_features + 0] = st.peak_tau_norm;
-    sum.values[n_features + 1] = st.peak_wrist_force;
-    sum.values[n_features + 2] = st.rise_10_90_s ? *st.rise_10_90_s : std::nan("");
-    sum.values[n_features + 3] = st.duration_s;
+    sum.values[width + 0] = st.peak_tau_norm;
+    sum.values[width + 1] = st.peak_wrist_force;
+    sum.values[width + 2] = st.rise_10_90_s ? *st.rise_10_90_s : std::nan("");
+    sum.values[width + 3] = st.duration_s;
     out.push_back(std::move(sum));
   }
   return out;

@@ -226,6 +226,28 @@ TEST_F(CliTest, SeparabilityReportsTheBestRuleAndTheHeldOutFigure) {
   EXPECT_NE(bad.err.find("not a directory"), std::string::npos) << bad.err;
 }
 
+// With --motion-features the planned-motion features against each recording's reference run
+// are searched too; a recording whose reference is missing is named.
+TEST_F(CliTest, SeparabilitySearchesThePlannedMotionFeaturesAgainstTheReferences) {
+  const CliRun r = cep("separability --recordings " + kSamples.string() +
+                       " --classes control_contact,collision --top 200 --motion-features");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* name : {"`plan_speed`", "`plan_work`", "`plan_cos`", "`deviation_work`"})
+    EXPECT_NE(r.out.find(name), std::string::npos) << name << "\n" << r.out;
+  EXPECT_NE(r.out.find("each of the 188 window features"), std::string::npos) << r.out;
+  const CliRun plain = cep("separability --recordings " + kSamples.string() + " --classes control_contact,collision");
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_EQ(plain.out.find("plan_work"), std::string::npos);
+  const fs::path data = dir_ / "no_reference";
+  fs::create_directories(data);
+  for (const char* f : {"free_air_2.csv", "control_contact.csv"}) fs::copy_file(kSamples / f, data / f);
+  const CliRun bad =
+      cep("separability --recordings " + data.string() + " --classes control_contact,collision --motion-features");
+  EXPECT_EQ(bad.exit_code, 2) << bad.out;
+  EXPECT_NE(bad.err.find("control_contact.csv: its reference 'free_air_1.csv' is not a file of"), std::string::npos)
+      << bad.err;
+}
+
 // A reference run with the task's own contacts (role: reference) is not an example of its kind.
 TEST_F(CliTest, AnalysesLeaveTaskReferencesOut) {
   const fs::path data = dir_ / "with_reference";

@@ -10,6 +10,7 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/feature_extractor.hpp"
+#include "cep/core/motion_features.hpp"
 #include "cep/core/recording_stats.hpp"
 #include "support/test_data.hpp"
 
@@ -113,6 +114,40 @@ TEST(Separability, SummaryIsTheMedianOfFullStreamFeaturesInTheDecisionWindow) {
     EXPECT_EQ(s.values[all.cols() + 2], *stats[k].rise_10_90_s);
     EXPECT_EQ(s.values[all.cols() + 3], stats[k].duration_s);
   }
+}
+
+// The planned-motion features are summarised as the window features are: the median over the
+// decision window of extractMotionFeatures against the reference, between the window features
+// and the event descriptors.
+TEST(Separability, MotionFeaturesAreTheMedianOfTheirBatchRowsInTheDecisionWindow) {
+  test::SyntheticContact c1{1.0, 0.8, 10.0, 0.2, ContactClass::kControlContact};
+  const Recording r = test::syntheticRecording(3.0, 500.0, 11, {c1});
+  const Recording ref = test::syntheticRecording(3.0, 500.0, 12);
+  SeparabilityOptions o;
+  o.motion_features = true;
+  const auto plain = summariseEvents(r, 0);
+  const auto sums = summariseEvents(r, 0, o, nullptr, &ref);
+  ASSERT_EQ(sums.size(), 1u);
+  ASSERT_EQ(sums[0].values.size(), kFullFeatureCount + kMotionFeatureCount + kEventDescriptorCount);
+  const auto names = summaryNames(ChannelSet::all(), true);
+  ASSERT_EQ(names.size(), sums[0].values.size());
+  EXPECT_EQ(names[kFullFeatureCount], "plan_speed");
+  EXPECT_EQ(names[kFullFeatureCount + kMotionFeatureCount], "event_peak_tau_norm");
+  for (std::size_t j = 0; j < kFullFeatureCount; ++j) EXPECT_EQ(sums[0].values[j], plain[0].values[j]) << j;
+  for (std::size_t k = 0; k < kEventDescriptorCount; ++k)
+    EXPECT_EQ(sums[0].values[kFullFeatureCount + kMotionFeatureCount + k], plain[0].values[kFullFeatureCount + k]);
+  FeatureConfig cfg;
+  const FeatureMatrix m = extractMotionFeatures(r, ref, cfg, ChannelSet::all());
+  const std::size_t onset = eventOnset(r, trueContactEvents(r)[0]);
+  for (std::size_t k = 0; k < kMotionFeatureCount; ++k) {
+    std::vector<double> col;
+    for (std::size_t smp = onset; smp < onset + 150; ++smp) col.push_back(m(smp - (cfg.window - 1), k));
+    const double expect = plainMedian(col);
+    EXPECT_NEAR(sums[0].values[kFullFeatureCount + k], expect, 1e-12 * std::max(1.0, std::abs(expect))) << k;
+  }
+  EXPECT_THROW(summariseEvents(r, 0, o), InvalidArgument);  // no reference
+  const Recording no_events = test::syntheticRecording(3.0, 500.0, 13);
+  EXPECT_TRUE(summariseEvents(no_events, 0, o).empty());  // nothing to summarise, no reference needed
 }
 
 TEST(Separability, EventsWithoutAWindowOrClassAreSkipped) {

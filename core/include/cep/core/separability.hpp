@@ -44,6 +44,9 @@ struct SeparabilityOptions {
   double decision_window_s = 0.3;  ///< [s] windows ending in [onset, onset + this) are summarised (> 0)
   double onset_force_n = 1.0;      ///< [N] true onset force (SPEC §7)
   std::size_t merge_gap = 0;       ///< [samples] bridge same-id event gaps shorter than this (trueContactEvents)
+  /// Also summarise the planned-motion features (motion_features.hpp) against the recording's
+  /// reference run, after the window features (summariseEvents then needs the reference).
+  bool motion_features = false;
 };
 
 /// Summary of one true contact event: summaryNames() order.
@@ -55,16 +58,21 @@ struct EventSummary {
   std::vector<double> values;              ///< window-feature medians, then the descriptors
 };
 
-/// featureNames(channels), then `event_peak_tau_norm`, `event_peak_wrist_force`,
+/// classifierFeatureNames(channels, motion), then `event_peak_tau_norm`, `event_peak_wrist_force`,
 /// `event_rise_10_90_s`, `event_duration_s`. Pure function.
-std::vector<std::string> summaryNames(const ChannelSet& channels);
+std::vector<std::string> summaryNames(const ChannelSet& channels, bool motion = false);
 
 /// Summaries of the classified true contact events of `r` that have at least one window in their
 /// decision window (an event that ends before the first full window has none). `skipped`, if
 /// given, receives the number of events left out (no class, or no window). Throws InvalidArgument
 /// for invalid options (naming the field), mismatched ground-truth sizes or non-finite values.
+/// With options.motion_features the planned-motion features of each window against `reference`
+/// (frame i against reference frame min(i, last), extractMotionFeatures) are summarised the same
+/// way; InvalidArgument if `reference` is null while `r` has a classified event, or lacks the
+/// channels they need.
 std::vector<EventSummary> summariseEvents(const Recording& r, std::size_t recording_index,
-                                          const SeparabilityOptions& options = {}, std::size_t* skipped = nullptr);
+                                          const SeparabilityOptions& options = {}, std::size_t* skipped = nullptr,
+                                          const Recording* reference = nullptr);
 
 /// One single-feature threshold rule and its balanced event accuracy on the set it was found on.
 struct ThresholdRule {
