@@ -216,9 +216,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     try {
       s = summariseEvents(l.rec, index, options, &skipped, reference ? &*reference : nullptr);
     } catch (const InvalidArgument& e) {
-      std::string why = e.what();
-      if (why.rfind("cep: ", 0) == 0) why.erase(0, 5);
-      throw InvalidArgument(l.name + ": " + why);
+      throw InvalidArgument(l.name + ": " + reason(e));
     }
     skipped_total += skipped;
     if (!s.empty()) ++with_events;

@@ -24,12 +24,6 @@ constexpr std::string_view kMagic = "CEP-MODEL-ARTIFACT";
   throw ModelError("model artifact " + source + ": " + what);
 }
 
-/// The message of a nested error without its "cep: " prefix, to embed in another message.
-std::string reason(const std::exception& e) {
-  const std::string w = e.what();
-  return w.rfind("cep: ", 0) == 0 ? w.substr(5) : w;
-}
-
 const json& field(const json& obj, const std::string& key, const std::string& path, const std::string& source) {
   if (!obj.is_object()) fail(source, path + " is not an object");
   auto it = obj.find(key);

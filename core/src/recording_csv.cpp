@@ -373,12 +373,6 @@ class CsvParser {
 
 // ---- writer ----
 
-std::string withoutPrefix(const char* what) {
-  std::string_view s(what);
-  if (s.rfind("cep: ", 0) == 0) s.remove_prefix(5);
-  return std::string(s);
-}
-
 void validateForWrite(const Recording& r) {
   const std::size_t n = r.frames.size();
   const auto checkSize = [n](std::size_t size, const char* what) {
@@ -419,7 +413,7 @@ void validateForWrite(const Recording& r) {
     try {
       validateFrame(f, r.channels);
     } catch (const InvalidArgument& e) {
-      throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": " + withoutPrefix(e.what()));
+      throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": " + reason(e));
     }
     if (i > 0 && !(f.t > r.frames[i - 1].t)) {
       throw InvalidArgument("writeRecordingCsv: frame " + std::to_string(i) + ": time t = " + toShortest(f.t) +

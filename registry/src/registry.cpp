@@ -417,9 +417,7 @@ struct Registry::Impl {
       if (db.queryInt("PRAGMA foreign_keys") != 1) throw RegistryError("cannot enable foreign keys");
       if (version < kSchemaVersion) migrate();
     } catch (const RegistryError& e) {
-      std::string what = e.what();
-      if (what.rfind("cep: ", 0) == 0) what = what.substr(5);
-      throw RegistryError("registry " + path.string() + ": " + what);
+      throw RegistryError("registry " + path.string() + ": " + reason(e));
     }
   }
 
@@ -578,9 +576,7 @@ ImportResult Registry::importRecording(std::string_view csv, const std::string& 
   try {
     rate = rec.sampleRateHz();
   } catch (const InvalidArgument& e) {
-    std::string what = e.what();
-    if (what.rfind("cep: ", 0) == 0) what = what.substr(5);
-    throw RecordingError(name, 0, what);
+    throw RecordingError(name, 0, reason(e));
   }
   const int contacts = parseContacts(rec, name);
   const bool ground_truth = !rec.labels.empty() || !rec.events.empty();

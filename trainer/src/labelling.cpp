@@ -204,9 +204,7 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     try {
       return appendColumns(x, extractMotionFeatures(*in.recording, *in.reference, fc, config.channels));
     } catch (const InvalidArgument& e) {
-      std::string why = e.what();
-      if (why.rfind("cep: ", 0) == 0) why.erase(0, 5);
-      throw InvalidArgument("labelling: recording '" + in.name + "': " + why);
+      throw InvalidArgument("labelling: recording '" + in.name + "': " + reason(e));
     }
   };
   // Windows, recording by recording (in parallel), merged in input order.

@@ -19,6 +19,12 @@ class Error : public std::runtime_error {
   }
 };
 
+/// The message of a caught error without its "cep: " prefix, to embed in another error's message.
+inline std::string reason(const std::exception& e) {
+  const std::string w = e.what();
+  return w.rfind("cep: ", 0) == 0 ? w.substr(5) : w;
+}
+
 /// A caller passed a value that is out of range, of the wrong size, NaN or infinite.
 class InvalidArgument : public Error {
  public:
