@@ -67,23 +67,11 @@ ContactEventPipeline::ContactEventPipeline(std::shared_ptr<const PipelineModel> 
       throw InvalidArgument("pipeline: the reference run lacks channels " + reference_->channels.missing(a.dbm->channels()));
     }
     if (a.motion_features) {
-      ChannelSet motion_channels;
-      motion_channels.tau = a.channels.tau & a.channels.joint;
-      motion_channels.joint = motion_channels.tau;
-      if (!reference_->channels.covers(motion_channels)) {
-        throw InvalidArgument("pipeline: the reference run lacks channels " +
-                              reference_->channels.missing(motion_channels) + " (the model's planned-motion features)");
-      }
       // The stream's frames are checked as they come; the reference's once, here.
-      for (std::size_t i = 0; i < reference_->frames.size(); ++i) {
-        const Frame& f = reference_->frames[i];
-        for (std::size_t j = 0; j < kJointCount; ++j) {
-          if (motion_channels.tau[j] && !(std::isfinite(f.tau_ext[j]) && std::isfinite(f.q[j]))) {
-            throw InvalidArgument("pipeline: the reference run has a non-finite tau" + std::to_string(j + 1) + " or q" +
-                                  std::to_string(j + 1) + " at sample " + std::to_string(i) +
-                                  " (the model's planned-motion features)");
-          }
-        }
+      try {
+        requireMotionInput(*reference_, a.channels, "reference run");
+      } catch (const InvalidArgument& e) {
+        throw InvalidArgument("pipeline: " + reason(e));
       }
       motion_.emplace(a.features, a.channels);
       classifier_features_.assign(extractor_.featureCount() + kMotionFeatureCount, 0.0);

@@ -21,8 +21,33 @@ std::vector<std::string> classifierFeatureNames(const ChannelSet& channels, bool
   return names;
 }
 
+ChannelSet motionChannels(const ChannelSet& channels) noexcept {
+  ChannelSet m;
+  m.tau = channels.tau & channels.joint;
+  m.joint = m.tau;
+  return m;
+}
+
 bool hasMotionJoints(const ChannelSet& channels) noexcept {
-  return (channels.tau & channels.joint).any();
+  return motionChannels(channels).tau.any();
+}
+
+void requireMotionInput(const Recording& r, const ChannelSet& channels, const std::string& what, std::size_t frames) {
+  const ChannelSet needed = motionChannels(channels);
+  if (!r.channels.covers(needed)) {
+    throw InvalidArgument("planned-motion features: the " + what + " lacks channels " + r.channels.missing(needed));
+  }
+  for (std::size_t i = 0; i < std::min(frames, r.frames.size()); ++i) {
+    const Frame& f = r.frames[i];
+    for (std::size_t j = 0; j < kJointCount; ++j) {
+      if (needed.tau[j] && !(std::isfinite(f.tau_ext[j]) && std::isfinite(f.q[j]))) {
+        std::ostringstream msg;
+        msg << "planned-motion features: the " << what << " has a non-finite tau" << (j + 1) << " or q" << (j + 1)
+            << " at sample " << i;
+        throw InvalidArgument(msg.str());
+      }
+    }
+  }
 }
 
 MotionFeatureWindow::MotionFeatureWindow(const FeatureConfig& config, const ChannelSet& channels)
@@ -30,7 +55,8 @@ MotionFeatureWindow::MotionFeatureWindow(const FeatureConfig& config, const Chan
   if (!hasMotionJoints(channels)) {
     throw InvalidArgument("planned-motion features: the channel set has no joint with both tau_ext and q");
   }
-  for (std::size_t j = 0; j < kJointCount; ++j) used_[j] = channels.tau[j] && channels.joint[j];
+  const ChannelSet used = motionChannels(channels);
+  for (std::size_t j = 0; j < kJointCount; ++j) used_[j] = used.tau[j];
   q_ref_.assign(config_.window, {});
   q_.assign(config_.window, {});
   dtau_.assign(config_.window, {});
@@ -88,38 +114,13 @@ void MotionFeatureWindow::compute() noexcept {
   features_[3] = off_plan * dt;
 }
 
-namespace {
-
-void requireMotionChannels(const Recording& r, const ChannelSet& channels, const char* what) {
-  ChannelSet needed;
-  needed.tau = channels.tau & channels.joint;
-  needed.joint = needed.tau;
-  if (!r.channels.covers(needed)) {
-    throw InvalidArgument(std::string("planned-motion features: the ") + what + " lacks channels " +
-                          r.channels.missing(needed));
-  }
-}
-
-void requireFinite(const Frame& f, const ChannelSet& channels, const char* what, std::size_t i) {
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    if (!(channels.tau[j] && channels.joint[j])) continue;
-    if (!std::isfinite(f.tau_ext[j]) || !std::isfinite(f.q[j])) {
-      std::ostringstream msg;
-      msg << "planned-motion features: the " << what << " has a non-finite tau" << (j + 1) << " or q" << (j + 1)
-          << " at sample " << i;
-      throw InvalidArgument(msg.str());
-    }
-  }
-}
-
-}  // namespace
-
 FeatureMatrix extractMotionFeatures(const Recording& execution, const Recording& reference, const FeatureConfig& config,
                                     const ChannelSet& channels) {
   MotionFeatureWindow window(config, channels);
   if (reference.frames.empty()) throw InvalidArgument("planned-motion features: the reference recording has no frames");
-  requireMotionChannels(execution, channels, "recording");
-  requireMotionChannels(reference, channels, "reference");
+  requireMotionInput(execution, channels, "recording");
+  // The reference frames the execution is aligned with (its last is held past its end).
+  requireMotionInput(reference, channels, "reference", execution.frames.size());
   const std::size_t n = config.window;
   const std::size_t frames = execution.frames.size();
   FeatureMatrix out(frames >= n ? frames - n + 1 : 0, kMotionFeatureCount);
@@ -127,8 +128,6 @@ FeatureMatrix extractMotionFeatures(const Recording& execution, const Recording&
   for (std::size_t i = 0; i < frames; ++i) {
     const Frame& e = execution.frames[i];
     const Frame& y = reference.frames[std::min(i, last)];
-    requireFinite(e, channels, "recording", i);
-    if (i <= last) requireFinite(y, channels, "reference", i);
     if (window.push(e, y)) {
       const auto& f = window.features();
       std::copy(f.begin(), f.end(), out.row(i + 1 - n).begin());

@@ -42,9 +42,18 @@ std::vector<std::string> motionFeatureNames();
 /// `motion`. Pure function.
 std::vector<std::string> classifierFeatureNames(const ChannelSet& channels, bool motion);
 
+/// The channels the planned-motion features read: tau_ext and q of every joint `channels` has
+/// both of.
+ChannelSet motionChannels(const ChannelSet& channels) noexcept;
+
 /// True when `channels` has at least one joint with both tau_ext and q (the planned-motion
 /// features need one).
 bool hasMotionJoints(const ChannelSet& channels) noexcept;
+
+/// Throws InvalidArgument ("planned-motion features: the <what> ...") when `r` lacks one of
+/// motionChannels(channels) or holds a non-finite value there in one of its first `frames` frames.
+void requireMotionInput(const Recording& r, const ChannelSet& channels, const std::string& what,
+                        std::size_t frames = static_cast<std::size_t>(-1));
 
 /// Per-stream planned-motion features over a ring buffer of the last N (execution, reference)
 /// frame pairs. Not thread-safe; one per stream. push() never allocates.
