@@ -10,6 +10,11 @@ add_library(cep_sim STATIC
   src/dataset.cpp
 )
 add_library(cep::sim ALIAS cep_sim)
+# No fused multiply-add contraction in the twin: with -march=native the compiler would contract
+# a*b+c differently when code moves between translation units, and a recording's contact
+# dynamics grow that last-digit difference into different bytes. Off, a dataset depends on the
+# source and the CPU's vector width only, not on how the planner's code is laid out.
+target_compile_options(cep_sim PRIVATE -ffp-contract=off)
 target_include_directories(cep_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cep_sim
   PUBLIC cep::core

@@ -25,6 +25,25 @@ void Recording::setMeta(const std::string& key, const std::string& value) {
   metadata.emplace_back(key, value);
 }
 
+std::optional<RecordingKind> Recording::kind() const {
+  const auto value = meta("kind");
+  if (!value) return std::nullopt;
+  const auto k = parseRecordingKind(*value);
+  if (!k) {
+    throw InvalidArgument("recording: metadata kind '" + *value +
+                          "' is not one of free_air, task_contact, control_contact, collision, mixed");
+  }
+  return k;
+}
+
+Split Recording::split() const {
+  const auto value = meta("split");
+  if (!value) return Split::kUnassigned;
+  const auto s = parseSplit(*value);
+  if (!s) throw InvalidArgument("recording: metadata split '" + *value + "' is not train, test or empty");
+  return *s;
+}
+
 double Recording::sampleRateHz() const {
   if (auto rate = meta("sample_rate_hz")) {
     double hz = 0.0;

@@ -108,6 +108,16 @@ NumberStatus parseNumber(std::string_view cell, double& out) {
   return NumberStatus::kOk;
 }
 
+/// What is wrong with the value of a metadata key whose values SPEC §3 fixes (kind, split), or "".
+std::string metadataValueProblem(std::string_view key, std::string_view value) {
+  if (key == "kind" && !parseRecordingKind(value)) {
+    return "metadata kind '" + std::string(value) +
+           "' is not one of free_air, task_contact, control_contact, collision, mixed";
+  }
+  if (key == "split" && !parseSplit(value)) return "metadata split '" + std::string(value) + "' is not train or test";
+  return "";
+}
+
 class CsvParser {
  public:
   CsvParser(std::string_view text, const std::string& source) : text_(text), source_(source) {}
@@ -183,6 +193,7 @@ class CsvParser {
         fail("metadata sample_rate_hz '" + std::string(value) + "' is not a positive number");
       }
     }
+    if (const std::string problem = metadataValueProblem(key, value); !problem.empty()) fail(problem);
     rec.metadata.emplace_back(std::string(key), std::string(value));
     meta_lines.push_back(line_no_);
   }
@@ -406,6 +417,9 @@ void validateForWrite(const Recording& r) {
       if (parseNumber(value, hz) != NumberStatus::kOk || !(hz > 0.0)) {
         throw InvalidArgument("writeRecordingCsv: metadata sample_rate_hz '" + value + "' is not a positive number");
       }
+    }
+    if (const std::string problem = metadataValueProblem(key, value); !problem.empty()) {
+      throw InvalidArgument("writeRecordingCsv: " + problem);
     }
   }
   for (std::size_t i = 0; i < n; ++i) {

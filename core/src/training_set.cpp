@@ -13,18 +13,20 @@ std::size_t TrainingSet::count(ContactClass c) const noexcept {
 }
 
 std::optional<ContactClass> recordingClass(const Recording& r) {
-  const auto kind = r.meta("kind");
-  if (!kind) return std::nullopt;
-  if (*kind == "free_air") return ContactClass::kNone;
-  return parseContactClass(*kind);  // task_contact, control_contact, collision; mixed -> nullopt
+  switch (r.kind().value_or(RecordingKind::kMixed)) {
+    case RecordingKind::kFreeAir: return ContactClass::kNone;
+    case RecordingKind::kTaskContact: return ContactClass::kTaskContact;
+    case RecordingKind::kControlContact: return ContactClass::kControlContact;
+    case RecordingKind::kCollision: return ContactClass::kCollision;
+    case RecordingKind::kMixed: return std::nullopt;  // the per-sample labels tell
+  }
+  return std::nullopt;
 }
 
-bool isTaskReference(const Recording& r) {
-  return r.meta("role").value_or("") == "reference" && referenceHasTaskContacts(r);
-}
+bool isTaskReference(const Recording& r) { return r.hasReferenceRole() && referenceHasTaskContacts(r); }
 
 bool referenceHasTaskContacts(const Recording& reference) {
-  return reference.meta("kind").value_or("free_air") != "free_air";
+  return reference.kind().value_or(RecordingKind::kFreeAir) != RecordingKind::kFreeAir;
 }
 
 void appendEventWindows(TrainingSet& set, const Recording& recording, const FeatureMatrix& features,

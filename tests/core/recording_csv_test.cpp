@@ -417,6 +417,19 @@ TEST(RecordingCsvReject, NonPositiveSampleRate) {
   }
 }
 
+TEST(RecordingCsvReject, KindOrSplitOutsideSpec) {
+  expectRejected("# robot: x\n# kind: free-air\nt\n0\n", 2,
+                 {"metadata kind 'free-air'", "free_air, task_contact, control_contact, collision, mixed"});
+  expectRejected("# kind: none\nt\n0\n", 1, {"metadata kind 'none'"});
+  expectRejected("# split: validation\nt\n0\n", 1, {"metadata split 'validation'", "train or test"});
+  for (const char* kind : {"free_air", "task_contact", "control_contact", "collision", "mixed"}) {
+    EXPECT_EQ(toString(*parse(std::string("# kind: ") + kind + "\nt\n0\n").kind()), kind);
+  }
+  EXPECT_EQ(parse("# split: test\nt\n0\n").split(), Split::kTest);
+  EXPECT_EQ(parse("t\n0\n").split(), Split::kUnassigned);
+  EXPECT_FALSE(parse("t\n0\n").kind().has_value());
+}
+
 TEST(RecordingCsvReject, NoDataRows) {
   expectRejected("# robot: x\nt,tau1\n", 2, {"no data rows"});
   expectRejected("t,tau1", 1, {"no data rows"});
@@ -625,6 +638,12 @@ TEST(RecordingCsvWriter, RejectsMetadataThatWouldNotReadBack) {
   r = good;
   r.setMeta("sample_rate_hz", "-1");
   EXPECT_NE(writeError(r).find("sample_rate_hz '-1'"), std::string::npos);
+  r = good;
+  r.setMeta("kind", "free air");
+  EXPECT_NE(writeError(r).find("metadata kind 'free air'"), std::string::npos);
+  r = good;
+  r.setMeta("split", "dev");
+  EXPECT_NE(writeError(r).find("metadata split 'dev'"), std::string::npos);
   r = good;
   r.metadata.emplace_back("note", "a: b, c");  // colons and commas in values are fine
   EXPECT_EQ(parse(toCsv(r)), r);

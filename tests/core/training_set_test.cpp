@@ -31,6 +31,8 @@ TEST(TrainingSet, RecordingClassFromKind) {
   EXPECT_EQ(recordingClass(recordingOf(1, "task_contact")), ContactClass::kTaskContact);
   EXPECT_FALSE(recordingClass(recordingOf(1, "mixed")).has_value());
   EXPECT_FALSE(recordingClass(Recording{}).has_value());
+  EXPECT_EQ(recordingClass(recordingOf(1, "control_contact")), ContactClass::kControlContact);
+  EXPECT_THROW(recordingClass(recordingOf(1, "none")), InvalidArgument);  // a class name, not a SPEC §3 kind
 }
 
 TEST(TrainingSet, TaskReferenceIsAReferenceRunWithContactsOfItsOwn) {

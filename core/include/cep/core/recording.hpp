@@ -9,6 +9,7 @@
 
 #include "cep/core/contact_class.hpp"
 #include "cep/core/frame.hpp"
+#include "cep/core/recording_kind.hpp"
 
 namespace cep {
 
@@ -29,6 +30,16 @@ struct Recording {
   /// Nominal sample rate [Hz]: metadata `sample_rate_hz` if present, else 1 / median time step.
   /// Throws InvalidArgument for fewer than 2 frames without metadata, or a non-positive rate.
   double sampleRateHz() const;
+  /// Metadata `kind` (SPEC §3); nullopt when absent. Throws InvalidArgument for a value that is
+  /// not a SPEC §3 kind (the CSV reader refuses such files, so this only concerns hand-made values).
+  std::optional<RecordingKind> kind() const;
+  /// True when metadata `kind` is free_air.
+  bool isFreeAir() const { return kind() == RecordingKind::kFreeAir; }
+  /// Metadata `split` ("", train, test); kUnassigned when absent. Throws InvalidArgument for another value.
+  Split split() const;
+  /// True when metadata `role` is `reference` (kReferenceRole): the run a task's executions are
+  /// compared with. (training_set.hpp's isTaskReference() also asks that it holds task contacts.)
+  bool hasReferenceRole() const { return meta("role") == kReferenceRole; }
 
   bool operator==(const Recording&) const = default;
 };
