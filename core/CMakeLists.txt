@@ -4,6 +4,7 @@
 add_library(cep_core STATIC
   src/frame.cpp
   src/recording.cpp
+  src/name_rule.cpp
   src/recording_csv.cpp
   src/feature_extractor.cpp
   src/motion_features.cpp

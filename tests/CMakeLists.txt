@@ -8,6 +8,7 @@ add_executable(cep_core_tests
   support/test_model.cpp
   core/frame_test.cpp
   core/recording_csv_test.cpp
+  core/name_rule_test.cpp
   core/feature_extractor_test.cpp
   core/motion_features_test.cpp
   core/contact_event_test.cpp
