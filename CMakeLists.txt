@@ -67,6 +67,8 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(spdlog 1.10 REQUIRED)
 
 add_subdirectory(core)
+add_subdirectory(analysis)
+add_subdirectory(io)
 add_subdirectory(proto)
 add_subdirectory(registry)
 add_subdirectory(trainer)

@@ -5,4 +5,4 @@ add_executable(cep
   cli/demo.cpp
   cli/analysis.cpp
 )
-target_link_libraries(cep PRIVATE cep::core CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)
+target_link_libraries(cep PRIVATE cep::core cep::analysis cep::io CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)

@@ -1,6 +1,7 @@
-# cep::core — the pure Contact Event Pipeline: types, recordings, features,
-# detectors, changepoints, normalisation, SVM, reaction policy, model artifact.
-# No gRPC, SQLite, logging, threads or clocks here.
+# cep::core — the pure Contact Event Pipeline: what runs on a robot stream or builds a model.
+# Types, recordings (CSV on streams), features, detectors, changepoints, normalisation, SVM,
+# reaction policy, model artifact (bytes), the per-stream pipeline. No file system, gRPC,
+# SQLite, logging, threads or clocks here (tests/checks: CorePurity).
 add_library(cep_core STATIC
   src/frame.cpp
   src/recording.cpp
@@ -19,11 +20,8 @@ add_library(cep_core STATIC
   src/sha256.cpp
   src/model_artifact.cpp
   src/training_set.cpp
-  src/evaluation.cpp
   src/verdict_filter.cpp
   src/contact_event_pipeline.cpp
-  src/recording_stats.cpp
-  src/separability.cpp
 )
 add_library(cep::core ALIAS cep_core)
 target_include_directories(cep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

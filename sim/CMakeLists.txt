@@ -18,10 +18,10 @@ target_compile_options(cep_sim PRIVATE -ffp-contract=off)
 target_include_directories(cep_sim PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cep_sim
   PUBLIC cep::core
-  PRIVATE mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json cep::build_flags)
+  PRIVATE cep::io mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json cep::build_flags)
 
 # cep-sim: run scenarios, build datasets, plot recordings.
 add_executable(cep-sim
   cli/main.cpp
 )
-target_link_libraries(cep-sim PRIVATE cep::sim cep::core CLI11::CLI11 cep::build_flags)
+target_link_libraries(cep-sim PRIVATE cep::sim cep::core cep::io CLI11::CLI11 cep::build_flags)

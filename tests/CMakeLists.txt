@@ -22,18 +22,38 @@ add_executable(cep_core_tests
   core/sha256_test.cpp
   core/model_artifact_test.cpp
   core/training_set_test.cpp
-  core/evaluation_test.cpp
   core/verdict_filter_test.cpp
   core/contact_event_pipeline_test.cpp
-  core/recording_stats_test.cpp
-  core/separability_test.cpp
 )
 target_include_directories(cep_core_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_core_tests PRIVATE cep::core GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+target_link_libraries(cep_core_tests PRIVATE cep::core cep::analysis GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_core_tests PRIVATE
   CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CEP_REFERENCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/reference")
 gtest_discover_tests(cep_core_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# Unit tests of cep::analysis (SPEC §7 metrics, recording statistics, separability).
+add_executable(cep_analysis_tests
+  support/test_data.cpp
+  analysis/evaluation_test.cpp
+  analysis/recording_stats_test.cpp
+  analysis/separability_test.cpp
+)
+target_include_directories(cep_analysis_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_analysis_tests PRIVATE cep::analysis cep::core GTest::gtest GTest::gtest_main cep::build_flags)
+gtest_discover_tests(cep_analysis_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
+# Tests of cep::io (files of recordings and artifacts, atomic writes) on a temporary directory.
+add_executable(cep_io_tests
+  support/test_data.cpp
+  support/test_model.cpp
+  io/recording_file_test.cpp
+  io/artifact_file_test.cpp
+)
+target_include_directories(cep_io_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_io_tests PRIVATE cep::io cep::core GTest::gtest GTest::gtest_main LibSvm::svm
+  nlohmann_json::nlohmann_json cep::build_flags)
+gtest_discover_tests(cep_io_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
 # End-to-end tests of the offline CLI: run build/bin/cep on real files.
 add_executable(cep_cli_tests
@@ -42,7 +62,7 @@ add_executable(cep_cli_tests
   client/cli_test.cpp
 )
 target_include_directories(cep_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_cli_tests PRIVATE cep::core GTest::gtest GTest::gtest_main cep::build_flags)
+target_link_libraries(cep_cli_tests PRIVATE cep::core cep::io GTest::gtest GTest::gtest_main cep::build_flags)
 target_compile_definitions(cep_cli_tests PRIVATE
   CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
@@ -61,7 +81,7 @@ add_executable(cep_sim_tests
   sim/dataset_test.cpp
 )
 target_include_directories(cep_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core GTest::gtest GTest::gtest_main mujoco::mujoco
+target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core cep::io GTest::gtest GTest::gtest_main mujoco::mujoco
   nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_sim_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_sim_tests cep-sim)
@@ -116,8 +136,16 @@ add_executable(cep_trainer_cli_tests
   trainer/trainer_cli_test.cpp
 )
 target_include_directories(cep_trainer_cli_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_trainer_cli_tests PRIVATE cep::trainer cep::registry cep::core GTest::gtest GTest::gtest_main
+target_link_libraries(cep_trainer_cli_tests PRIVATE cep::trainer cep::registry cep::core cep::io GTest::gtest GTest::gtest_main
   nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_trainer_cli_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_trainer_cli_tests cep-trainer)
 gtest_discover_tests(cep_trainer_cli_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# Source checks (tools/checks/): cep::core stays free of I/O, threads, clocks, the global random
+# state and logging; and the checks themselves flag what they exist to flag.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME Checks.CorePurity
+  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/core_purity.py ${PROJECT_SOURCE_DIR}/core
+          ${PROJECT_SOURCE_DIR}/tools/checks/core_allowlist.txt)
+add_test(NAME Checks.SelfTest COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/checks/checks_test.py)

@@ -14,7 +14,7 @@ add_library(cep_trainer STATIC
 add_library(cep::trainer ALIAS cep_trainer)
 target_include_directories(cep_trainer PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cep_trainer
-  PUBLIC cep::core cep::registry
+  PUBLIC cep::core cep::analysis cep::registry
   PRIVATE nlohmann_json::nlohmann_json Threads::Threads cep::build_flags)
 
 # cep-trainer: batch training, registry administration, and (serve) the gRPC trainer service.
@@ -22,7 +22,7 @@ add_executable(cep-trainer
   cli/main.cpp
   cli/commands.cpp
 )
-target_link_libraries(cep-trainer PRIVATE cep::trainer cep::registry cep::core CLI11::CLI11
+target_link_libraries(cep-trainer PRIVATE cep::trainer cep::registry cep::core cep::io CLI11::CLI11
   nlohmann_json::nlohmann_json cep::build_flags)
 
 # The gRPC Trainer and Registry services (proto/cep/v1), used by `cep-trainer serve`.

@@ -14,9 +14,10 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
-#include "cep/core/recording_stats.hpp"
-#include "cep/core/separability.hpp"
+#include "cep/analysis/recording_stats.hpp"
+#include "cep/analysis/separability.hpp"
 #include "cep/core/training_set.hpp"
+#include "cep/io/recording_file.hpp"
 #include "commands.hpp"
 
 namespace cep::cli {
@@ -24,6 +25,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
+using namespace analysis;  // the reports this file prints
 
 struct Listed {
   fs::path path;
@@ -102,7 +104,7 @@ std::vector<std::string> forEachRecording(const fs::path& dir, const std::option
   std::size_t kept = 0;
   for (std::size_t i = 0; i < listed.size(); ++i) {
     const auto t0 = Clock::now();
-    Loaded l{listed[i].name, {}, readRecordingCsv(listed[i].path), std::nullopt};
+    Loaded l{listed[i].name, {}, cep::io::readRecordingFile(listed[i].path), std::nullopt};
     l.kind = l.rec.meta("kind").value_or("?");
     const auto rec_split = listed[i].split ? listed[i].split : l.rec.meta("split");
     l.split = rec_split;
@@ -210,7 +212,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
       if (!fs::is_regular_file(ref_path)) {
         throw InvalidArgument(l.name + ": its reference '" + *ref_name + "' is not a file of " + o.recordings.string());
       }
-      reference = readRecordingCsv(ref_path);
+      reference = cep::io::readRecordingFile(ref_path);
     }
     std::vector<EventSummary> s;
     try {

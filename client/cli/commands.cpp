@@ -18,6 +18,8 @@
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/core/threshold_detector.hpp"
+#include "cep/io/recording_file.hpp"
+#include "cep/io/artifact_file.hpp"
 
 namespace cep::cli {
 namespace {
@@ -81,7 +83,7 @@ void writeEvents(std::ostream& out, const Recording& r, const std::vector<Contac
 }  // namespace
 
 int runFeatures(const FeaturesOptions& o, std::ostream& log) {
-  const Recording rec = readRecordingCsv(o.recording);
+  const Recording rec = cep::io::readRecordingFile(o.recording);
   FeatureConfig cfg;
   cfg.window = o.window;
   cfg.lag = o.lag;
@@ -127,13 +129,13 @@ int runChangepoints(const ChangepointsOptions& o, std::ostream& out, std::ostrea
 }
 
 int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
-  const Recording rec = readRecordingCsv(o.recording);
+  const Recording rec = cep::io::readRecordingFile(o.recording);
   std::optional<ModelArtifact> artifact;
-  if (o.model) artifact = loadArtifact(*o.model);
+  if (o.model) artifact = cep::io::loadArtifactFile(*o.model);
   std::vector<Recording> free_air;
-  for (const auto& p : o.free_air) free_air.push_back(readRecordingCsv(p));
+  for (const auto& p : o.free_air) free_air.push_back(cep::io::readRecordingFile(p));
   std::optional<Recording> reference;
-  if (o.reference) reference = readRecordingCsv(*o.reference);
+  if (o.reference) reference = cep::io::readRecordingFile(*o.reference);
 
   std::string method = o.method;
   if (method == "auto") {

@@ -12,12 +12,14 @@
 #include "cep/core/contact_event_pipeline.hpp"
 #include "cep/core/error.hpp"
 #include "cep/core/number_format.hpp"
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/core/threshold_detector.hpp"
 #include "cep/core/training_set.hpp"
+#include "cep/io/recording_file.hpp"
+#include "cep/io/artifact_file.hpp"
 #include "commands.hpp"
 
 namespace cep::cli {
@@ -38,7 +40,7 @@ std::vector<Sample> loadSamples(const std::filesystem::path& dir) {
   if (files.empty()) throw Error("demo: no .csv recordings in " + dir.string());
   std::vector<Sample> samples;
   for (const auto& f : files) {
-    Sample s{f.filename().string(), readRecordingCsv(f), false};
+    Sample s{f.filename().string(), cep::io::readRecordingFile(f), false};
     s.test = s.recording.meta("split").value_or("train") == "test";
     samples.push_back(std::move(s));
   }
@@ -154,14 +156,14 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
                    {"gamma", std::to_string(best.gamma)},
                    {"cv_accuracy_random_windows", std::to_string(best_acc)}};
   const auto model_path = o.out / "model.cepmodel";
-  saveArtifact(artifact, model_path);
-  auto model = std::make_shared<const PipelineModel>(loadArtifact(model_path));
+  cep::io::saveArtifactFile(artifact, model_path);
+  auto model = std::make_shared<const PipelineModel>(cep::io::loadArtifactFile(model_path));
   out << "4. model artifact: " << model_path.string() << " (" << std::filesystem::file_size(model_path)
       << " bytes), reloaded and verified\n";
 
   // 5. Replay frame by frame through the per-frame pipeline.
   out << "5. replay (" << (held_out ? "held-out" : "training") << " recordings), frame by frame:\n";
-  Evaluation total;
+  analysis::Evaluation total;
   std::vector<double> frame_us;
   for (const Recording* r : test) {
     if (r->labels.empty() && r->events.empty()) continue;
@@ -196,7 +198,7 @@ int runDemo(const DemoOptions& o, std::ostream& out) {
       if (!r->labels.empty() && r->labels[i]) line += toString(*r->labels[i]);
       log << line << '\n';
     }
-    const Evaluation ev = evaluate(*r, verdicts, reactions);
+    const analysis::Evaluation ev = analysis::evaluate(*r, verdicts, reactions);
     std::size_t ok = 0;
     for (const auto& e : ev.events) ok += e.correct ? 1 : 0;
     out << "   " << std::left << std::setw(34) << name << " instances " << std::setw(8) << percent(ev.instanceAccuracy())

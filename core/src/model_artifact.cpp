@@ -1,6 +1,5 @@
 #include "cep/core/model_artifact.hpp"
 
-#include <fstream>
 #include <set>
 #include <sstream>
 #include <system_error>
@@ -469,31 +468,5 @@ ModelArtifact parseArtifact(std::string_view bytes, const std::string& source) {
 }
 
 std::string artifactChecksum(std::string_view bytes) { return sha256Hex(bytes); }
-
-void saveArtifact(const ModelArtifact& artifact, const std::filesystem::path& path) {
-  const std::string bytes = serializeArtifact(artifact);
-  const std::filesystem::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error("cannot write model artifact " + tmp.string() + ": " + std::generic_category().message(errno));
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.flush();
-    if (!out) throw Error("cannot write model artifact " + tmp.string() + ": write failed");
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp);
-    throw Error("cannot move model artifact into place at " + path.string() + ": " + ec.message());
-  }
-}
-
-ModelArtifact loadArtifact(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open model artifact " + path.string() + ": " + std::generic_category().message(errno));
-  std::ostringstream buf;
-  buf << in.rdbuf();
-  return parseArtifact(buf.str(), path.string());
-}
 
 }  // namespace cep

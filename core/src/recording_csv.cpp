@@ -1,21 +1,15 @@
 #include "cep/core/recording_csv.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <fstream>
 #include <istream>
 #include <limits>
 #include <optional>
 #include <ostream>
 #include <string_view>
-#include <system_error>
 #include <utility>
 #include <vector>
 
@@ -503,24 +497,6 @@ void emitCsv(const Recording& r, Sink&& sink) {
   if (!buf.empty()) sink(std::string_view(buf));
 }
 
-std::string osError(int err) { return std::error_code(err, std::generic_category()).message(); }
-
-/// Owns a file descriptor; closes it (ignoring errors) unless released.
-class FdGuard {
- public:
-  explicit FdGuard(int fd) : fd_(fd) {}
-  FdGuard(const FdGuard&) = delete;
-  FdGuard& operator=(const FdGuard&) = delete;
-  ~FdGuard() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-  int get() const noexcept { return fd_; }
-  int release() noexcept { return std::exchange(fd_, -1); }
-
- private:
-  int fd_;
-};
-
 /// The whole remaining content of `in` (reading through its streambuf in large blocks: much
 /// faster than `ostringstream << rdbuf()` for multi-megabyte recordings).
 std::string readAll(std::istream& in, std::size_t size_hint) {
@@ -547,21 +523,8 @@ Recording parseRecordingCsv(std::istream& in, const std::string& source_name) {
   return CsvParser(text, source_name).parse();
 }
 
-Recording readRecordingCsv(const std::filesystem::path& path) {
-  const std::string source = path.string();
-  std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) {
-    throw RecordingError(source, 0, "cannot open file: it is a directory");
-  }
-  errno = 0;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    const int err = errno;
-    throw RecordingError(source, 0, "cannot open file: " + (err != 0 ? osError(err) : std::string("unknown error")));
-  }
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  const std::string text = readAll(in, ec ? 0 : static_cast<std::size_t>(size));
-  return CsvParser(text, source).parse();
+Recording parseRecordingCsv(std::string_view text, const std::string& source_name) {
+  return CsvParser(text, source_name).parse();
 }
 
 void writeRecordingCsv(const Recording& r, std::ostream& out) {
@@ -574,54 +537,11 @@ void writeRecordingCsv(const Recording& r, std::ostream& out) {
   if (!out) throw Error("writeRecordingCsv: the output stream failed");
 }
 
-void writeRecordingCsv(const Recording& r, const std::filesystem::path& path) {
+std::string formatRecordingCsv(const Recording& r) {
   validateForWrite(r);
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  const std::string tmp_name = tmp.string();
-  FdGuard fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
-  if (fd.get() < 0) {
-    throw Error("writeRecordingCsv: cannot create '" + tmp_name + "': " + osError(errno));
-  }
-  const auto failAndRemove = [&](const std::string& what, int err) {
-    if (fd.get() >= 0) ::close(fd.release());
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    throw Error("writeRecordingCsv: " + what + " '" + tmp_name + "': " + osError(err));
-  };
-  try {
-    emitCsv(r, [&](std::string_view chunk) {
-      while (!chunk.empty()) {
-        const ssize_t n = ::write(fd.get(), chunk.data(), chunk.size());
-        if (n < 0) {
-          if (errno == EINTR) continue;
-          failAndRemove("cannot write", errno);
-        }
-        chunk.remove_prefix(static_cast<std::size_t>(n));
-      }
-    });
-  } catch (...) {  // failAndRemove's Error, or std::bad_alloc while formatting
-    if (fd.get() >= 0) ::close(fd.release());
-    std::error_code ignored;
-    std::filesystem::remove(tmp, ignored);
-    throw;
-  }
-  if (::fsync(fd.get()) != 0) failAndRemove("cannot flush", errno);
-  if (::close(fd.release()) != 0) failAndRemove("cannot close", errno);
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    const std::string reason = ec.message();
-    std::filesystem::remove(tmp, ec);
-    throw Error("writeRecordingCsv: cannot rename '" + tmp_name + "' to '" + path.string() + "': " + reason);
-  }
-  // Make the rename itself durable; failing to sync the directory does not undo a complete file.
-  const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  std::string out;
+  emitCsv(r, [&out](std::string_view chunk) { out.append(chunk); });
+  return out;
 }
 
 }  // namespace cep

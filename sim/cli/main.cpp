@@ -18,6 +18,7 @@
 #include "cep/sim/recording_plot.hpp"
 #include "cep/sim/scenario.hpp"
 #include "cep/sim/twin.hpp"
+#include "cep/io/recording_file.hpp"
 
 namespace {
 
@@ -27,7 +28,7 @@ int runCommand(const std::string& scenario_path, const std::string& out) {
   const auto start = std::chrono::steady_clock::now();
   const cep::Recording rec = cep::sim::runScenario(scenario);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  cep::writeRecordingCsv(rec, std::filesystem::path(out));
+  cep::io::writeRecordingFile(rec, out);
   const double peak =
       rec.contact_force.empty() ? 0.0 : *std::max_element(rec.contact_force.begin(), rec.contact_force.end());
   std::cout << out << ": " << rec.frames.size() << " frames, " << rec.meta("contacts").value_or("0")
@@ -38,7 +39,7 @@ int runCommand(const std::string& scenario_path, const std::string& out) {
 
 // `cep-sim plot`: a recording as an SVG picture (tau_ext, wrench, labels over time).
 int plotCommand(const std::string& recording_path, const std::string& out, double width) {
-  const cep::Recording rec = cep::readRecordingCsv(recording_path);
+  const cep::Recording rec = cep::io::readRecordingFile(recording_path);
   cep::sim::PlotOptions options;
   options.width_px = width;
   const std::string svg = cep::sim::plotRecordingSvg(rec, options);

@@ -22,6 +22,7 @@
 #include "cep/core/recording_csv.hpp"
 #include "cep/sim/trajectory.hpp"
 #include "cep/sim/twin.hpp"
+#include "cep/io/recording_file.hpp"
 
 namespace cep::sim {
 namespace {
@@ -1311,7 +1312,7 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
         const Scenario& s = recs[i].scenario;
         Recording rec = runScenario(s);
         if (!recs[i].role.empty()) rec.setMeta("role", recs[i].role);
-        writeRecordingCsv(rec, out / (s.name + ".csv"));
+        io::writeRecordingFile(rec, out / (s.name + ".csv"));
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         recorded[i] = std::stoi(rec.meta("contacts").value_or("0"));
         const std::lock_guard<std::mutex> lock(progress_mutex);

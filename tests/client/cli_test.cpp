@@ -12,6 +12,8 @@
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording_csv.hpp"
+#include "cep/io/recording_file.hpp"
+#include "cep/io/artifact_file.hpp"
 #include "support/cli_run.hpp"
 #include "support/test_model.hpp"
 
@@ -43,7 +45,7 @@ TEST_F(CliTest, FeaturesWritesOneExactRowPerFullWindow) {
   const CliRun r = cep("features --recording " + rec_path.string() + " --out " + out.string() + " --window 40 --lag 5");
   ASSERT_EQ(r.exit_code, 0) << r.err;
 
-  const Recording rec = readRecordingCsv(rec_path);
+  const Recording rec = cep::io::readRecordingFile(rec_path);
   FeatureConfig cfg;
   cfg.window = 40;
   cfg.lag = 5;
@@ -130,14 +132,14 @@ TEST_F(CliTest, DetectFindsTheContactEventsWithAFittedTbm) {
   EXPECT_EQ(line, "event,begin,end,t_begin,t_end,duration_s");
   std::size_t events = 0;
   while (std::getline(s, line)) ++events;
-  const Recording rec = readRecordingCsv(kSamples / "control_contact.csv");
+  const Recording rec = cep::io::readRecordingFile(kSamples / "control_contact.csv");
   EXPECT_GE(events, std::stoul(*rec.meta("contacts")));
   EXPECT_TRUE(fs::exists(dir_ / "flags.csv"));
 }
 
 // --terms adds the DBM distance's term per dimension; on every row they sum to the distance.
 TEST_F(CliTest, DetectTermsSumToTheDistanceOnEveryRow) {
-  const Recording rec = readRecordingCsv(kSamples / "control_contact.csv");
+  const Recording rec = cep::io::readRecordingFile(kSamples / "control_contact.csv");
   const fs::path flags = dir_ / "terms.csv";
   const CliRun r = cep("detect --recording " + (kSamples / "control_contact.csv").string() + " --reference " +
                        (kSamples / "free_air_1.csv").string() + " --method dbm --contacts " + *rec.meta("contacts") +
@@ -207,7 +209,7 @@ TEST_F(CliTest, DemoRunsEndToEndAndInspectReadsItsModel) {
 TEST_F(CliTest, InspectShowsTheDbmThresholdAndRelativeTolerance) {
   ModelArtifact a = test::trainedTestArtifact(DetectionMethod::kDbm);
   a.dbm.emplace(a.dbm->channels(), a.dbm->scales(), a.dbm->threshold(), 0.1);
-  saveArtifact(a, dir_ / "dbm.cepmodel");
+  cep::io::saveArtifactFile(a, dir_ / "dbm.cepmodel");
   const CliRun i = cep("inspect --model " + (dir_ / "dbm.cepmodel").string());
   ASSERT_EQ(i.exit_code, 0) << i.err;
   EXPECT_NE(i.out.find("method           dbm"), std::string::npos) << i.out;

@@ -8,7 +8,7 @@
 
 #include "cep/core/contact_event.hpp"
 #include "cep/core/error.hpp"
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/motion_features.hpp"
 #include "cep/core/svm_model.hpp"
 #include "cep/core/threshold_detector.hpp"
@@ -76,7 +76,7 @@ TEST(ContactEventPipeline, FreeAirGivesNoneAndNoStop) {
 TEST(ContactEventPipeline, CollisionIsDetectedAndStopsTheRobot) {
   ContactEventPipeline p(tbmModel(), kFullRobot);
   const Replay r = replay(p, task().collision);
-  const Evaluation ev = evaluate(task().collision, r.verdicts, r.reactions);
+  const analysis::Evaluation ev = analysis::evaluate(task().collision, r.verdicts, r.reactions);
   ASSERT_FALSE(ev.events.empty());
   EXPECT_TRUE(ev.events.front().stop_issued);
   EXPECT_EQ(ev.events.front().first_verdict, ContactClass::kCollision);
@@ -186,7 +186,7 @@ TEST(ContactEventPipeline, EventFilterNeverDelaysACollisionWindow) {
     EXPECT_EQ(s.verdict, ContactClass::kCollision) << "t = " << s.t;
   }
   EXPECT_GT(collisions, 0u);
-  const Evaluation ev = evaluate(task().collision, r.verdicts, r.reactions);
+  const analysis::Evaluation ev = analysis::evaluate(task().collision, r.verdicts, r.reactions);
   ASSERT_FALSE(ev.events.empty());
   EXPECT_TRUE(ev.events.front().stop_issued);
 }

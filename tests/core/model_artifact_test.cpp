@@ -238,17 +238,6 @@ TEST(ModelArtifact, MotionFeaturesRoundTripAndNeedAReferenceRun) {
   expectModelError(withPayload(bad.dump()), "/motion_features must be true or false");
 }
 
-TEST(ModelArtifact, SaveIsAtomicAndLoadReadsItBack) {
-  const auto dir = std::filesystem::temp_directory_path() / ("cep_artifact_test_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const auto path = dir / "m.cepmodel";
-  saveArtifact(tbmArtifact(), path);
-  EXPECT_FALSE(std::filesystem::exists(path.string() + ".tmp"));
-  EXPECT_TRUE(loadArtifact(path) == tbmArtifact());
-  EXPECT_THROW(loadArtifact(dir / "absent.cepmodel"), Error);
-  std::filesystem::remove_all(dir);
-}
-
 TEST(ClassifierInput, NamesRoundTrip) {
   for (auto c : {ClassifierInput::kSensors, ClassifierInput::kDeviation, ClassifierInput::kTauDeviation})
     EXPECT_EQ(parseClassifierInput(toString(c)), c);

@@ -113,26 +113,6 @@ Recording sixJointRecording() {
   return r;
 }
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("cep_csv_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
 
 // ---------------------------------------------------------------- round trips
 
@@ -454,106 +434,7 @@ TEST(RecordingCsvReject, ErrorOnLastRowImportsNothing) {
   expectRejected(text, 1002, {"'oops' is not a number"});
 }
 
-TEST(RecordingCsvReject, FileThatDoesNotExist) {
-  const fs::path missing = fs::temp_directory_path() / "cep_no_such_dir_for_csv_test" / "run.csv";
-  try {
-    (void)readRecordingCsv(missing);
-    ADD_FAILURE() << "read a file that does not exist";
-  } catch (const RecordingError& e) {
-    EXPECT_EQ(e.line(), 0u);
-    EXPECT_EQ(e.source(), missing.string());
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find(missing.string() + ":0: cannot open file"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("No such file or directory"), std::string::npos) << msg;
-  }
-}
-
-TEST(RecordingCsvReject, Directory) {
-  TempDir dir;
-  try {
-    (void)readRecordingCsv(dir.path());
-    ADD_FAILURE() << "read a directory";
-  } catch (const RecordingError& e) {
-    EXPECT_EQ(e.line(), 0u);
-    EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
-  }
-}
-
-TEST(RecordingCsvReject, FileErrorsNameThePath) {
-  TempDir dir;
-  const fs::path file = dir.path() / "bad.csv";
-  std::ofstream(file) << "t,tau1\n0,1\n0.1,x\n";
-  try {
-    (void)readRecordingCsv(file);
-    ADD_FAILURE() << "accepted a bad file";
-  } catch (const RecordingError& e) {
-    EXPECT_EQ(e.source(), file.string());
-    EXPECT_EQ(e.line(), 3u);
-    EXPECT_NE(std::string(e.what()).find(file.string() + ":3: column 'tau1'"), std::string::npos) << e.what();
-  }
-}
-
 // ---------------------------------------------------------------- writer
-
-TEST(RecordingCsvWriter, WritesFileAtomicallyAndLeavesNoTmp) {
-  TempDir dir;
-  const fs::path file = dir.path() / "run.csv";
-  const Recording first = sixJointRecording();
-  writeRecordingCsv(first, file);
-  EXPECT_FALSE(fs::exists(fs::path(file.string() + ".tmp")));
-  EXPECT_EQ(readRecordingCsv(file), first);
-
-  // Overwriting replaces the whole file.
-  const Recording second = fullRecording();
-  writeRecordingCsv(second, file);
-  EXPECT_EQ(readRecordingCsv(file), second);
-  EXPECT_FALSE(fs::exists(fs::path(file.string() + ".tmp")));
-  std::vector<fs::path> entries(fs::directory_iterator(dir.path()), fs::directory_iterator{});
-  EXPECT_EQ(entries.size(), 1u);
-}
-
-TEST(RecordingCsvWriter, InvalidRecordingLeavesExistingFileUntouched) {
-  TempDir dir;
-  const fs::path file = dir.path() / "run.csv";
-  const Recording good = sixJointRecording();
-  writeRecordingCsv(good, file);
-  Recording bad = good;
-  bad.events.assign(3, 0);
-  EXPECT_THROW(writeRecordingCsv(bad, file), InvalidArgument);
-  EXPECT_EQ(readRecordingCsv(file), good);
-  EXPECT_FALSE(fs::exists(fs::path(file.string() + ".tmp")));
-}
-
-TEST(RecordingCsvWriter, UnwritableDirectoryGivesOsReason) {
-  const fs::path file = fs::temp_directory_path() / "cep_no_such_dir_for_csv_test" / "run.csv";
-  try {
-    writeRecordingCsv(sixJointRecording(), file);
-    ADD_FAILURE() << "wrote into a missing directory";
-  } catch (const InvalidArgument&) {
-    ADD_FAILURE() << "wrong exception type";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find("cannot create"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("No such file or directory"), std::string::npos) << msg;
-  }
-}
-
-TEST(RecordingCsvWriter, RenameFailureRemovesTmp) {
-  TempDir dir;
-  const fs::path target = dir.path() / "occupied";
-  fs::create_directories(target / "child");  // rename of a file over a non-empty directory fails
-  try {
-    writeRecordingCsv(sixJointRecording(), target);
-    ADD_FAILURE() << "renamed a file over a non-empty directory";
-  } catch (const Error& e) {
-    // The data went to target.tmp first and only the final rename failed.
-    EXPECT_NE(std::string(e.what()).find("cannot rename '" + target.string() + ".tmp' to '" + target.string()),
-              std::string::npos)
-        << e.what();
-  }
-  EXPECT_FALSE(fs::exists(fs::path(target.string() + ".tmp")));
-  EXPECT_TRUE(fs::is_directory(target));
-}
 
 TEST(RecordingCsvWriter, FailedStreamThrows) {
   std::ostringstream out;
@@ -657,7 +538,8 @@ TEST(RecordingCsvSamples, EveryBundledSampleReadsAndIsConsistent) {
   for (const auto& entry : fs::directory_iterator(dir)) {
     if (entry.path().extension() != ".csv") continue;
     SCOPED_TRACE(entry.path().string());
-    ASSERT_NO_THROW(samples[entry.path().filename().string()] = readRecordingCsv(entry.path()));
+    std::ifstream in(entry.path(), std::ios::binary);
+    ASSERT_NO_THROW(samples[entry.path().filename().string()] = parseRecordingCsv(in, entry.path().string()));
   }
   for (const char* name : {"free_air_1.csv", "free_air_2.csv", "task_contact.csv", "control_contact.csv",
                            "collision.csv"}) {

@@ -18,6 +18,7 @@
 #include "cep/core/recording_csv.hpp"
 #include "cep/sim/trajectory.hpp"
 #include "cep/sim/twin.hpp"
+#include "cep/io/recording_file.hpp"
 
 namespace cep::sim {
 namespace {
@@ -506,7 +507,7 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
   ASSERT_EQ(m.recordings.size(), plan.size());
   std::set<std::string> kinds;
   for (const DatasetEntry& e : m.recordings) {
-    const Recording rec = readRecordingCsv(dir / e.file);
+    const Recording rec = cep::io::readRecordingFile(dir / e.file);
     ASSERT_FALSE(rec.events.empty()) << e.file;
     const int events = *std::max_element(rec.events.begin(), rec.events.end());
     EXPECT_EQ(static_cast<std::size_t>(events), e.contacts) << e.file;
@@ -575,7 +576,7 @@ TEST(BuildDataset, SameSeedGivesIdenticalBytes) {
     const std::string x = readFile(a / e.file);
     EXPECT_FALSE(x.empty());
     EXPECT_EQ(x, readFile(b / e.file)) << e.file;
-    const Recording rec = readRecordingCsv(a / e.file);
+    const Recording rec = cep::io::readRecordingFile(a / e.file);
     EXPECT_NEAR(rec.frames.back().t, rec.sampleRateHz() > 0 ? std::stod(rec.meta("duration_s").value()) : 0, 0.01);
   }
   EXPECT_EQ(readFile(a / "manifest.json"), readFile(b / "manifest.json"));

@@ -13,6 +13,7 @@
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/sim/trajectory.hpp"
+#include "cep/io/recording_file.hpp"
 
 namespace cep::sim {
 namespace {
@@ -452,7 +453,7 @@ TEST(TwinCli, RunWritesAReadableRecordingAndRejectsBadScenariosWithExitCode2) {
   }
   const std::filesystem::path out = dir / "r.csv";
   ASSERT_EQ(std::system((bin + " run " + scenario.string() + " --out " + out.string() + " > /dev/null").c_str()), 0);
-  const Recording r = readRecordingCsv(out);
+  const Recording r = cep::io::readRecordingFile(out);
   EXPECT_EQ(r.frames.size(), 250U);
   EXPECT_EQ(r.meta("seed"), "3");
   EXPECT_EQ(r.labels.size(), 250U);

@@ -44,7 +44,7 @@ TEST(Replay, MatchesAFrameByFrameRunOfThePipeline) {
     reactions.push_back(s.command.reaction);
     if (i + 1 < ev.size() && ev[i] != 0 && ev[i + 1] == 0) p.resumeReactions();
   }
-  const Evaluation expected = evaluate(*in.recording, verdicts, reactions);
+  const analysis::Evaluation expected = analysis::evaluate(*in.recording, verdicts, reactions);
   EXPECT_EQ(results[2].evaluation.confusion, expected.confusion);
   EXPECT_EQ(results[2].evaluation.false_stops, expected.false_stops);
   ASSERT_EQ(results[2].evaluation.events.size(), expected.events.size());
@@ -52,7 +52,7 @@ TEST(Replay, MatchesAFrameByFrameRunOfThePipeline) {
     EXPECT_EQ(results[2].evaluation.events[e].correct, expected.events[e].correct);
   }
   // The synthetic collisions are easy: every one gets a stop.
-  Evaluation all;
+  analysis::Evaluation all;
   for (const auto& r : results) all.merge(r.evaluation);
   EXPECT_EQ(all.missed_collisions, 0u);
   EXPECT_GT(all.instanceAccuracy(), 0.5);
@@ -90,7 +90,7 @@ TEST(Replay, KeepsPerFrameOutputAndHonoursTheHoldOverride) {
     } else {
       EXPECT_GT(held_only, 0u);
     }
-    EXPECT_EQ(evaluate(*in.recording, r.verdicts, r.reactions).confusion, r.evaluation.confusion);
+    EXPECT_EQ(analysis::evaluate(*in.recording, r.verdicts, r.reactions).confusion, r.evaluation.confusion);
   }
 }
 

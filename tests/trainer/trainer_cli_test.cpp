@@ -16,6 +16,8 @@
 #include "cep/core/motion_features.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
+#include "cep/io/recording_file.hpp"
+#include "cep/io/artifact_file.hpp"
 #include "support/cli_run.hpp"
 #include "trainer/trainer_test_data.hpp"
 
@@ -69,7 +71,7 @@ class TrainerCliTest : public ::testing::Test {
     const fs::path d = dir_ / sub;
     fs::create_directories(d);
     for (const auto& nr : test::trainerCollection()) {
-      if (keep(nr.name)) writeRecordingCsv(nr.recording, d / (nr.name + ".csv"));
+      if (keep(nr.name)) cep::io::writeRecordingFile(nr.recording, d / (nr.name + ".csv"));
     }
     return d;
   }
@@ -295,7 +297,7 @@ TEST_F(TrainerCliTest, ShowAndExportWriteTheStoredArtifactAndReport) {
   const CliRun e = reg("export 1 --out " + artifact.string() + " --report " + report.string());
   ASSERT_EQ(e.exit_code, 0) << where(e);
   ASSERT_TRUE(fs::exists(artifact));
-  const ModelArtifact loaded = loadArtifact(artifact);
+  const ModelArtifact loaded = cep::io::loadArtifactFile(artifact);
   EXPECT_EQ(loaded.method, DetectionMethod::kTbm);
   EXPECT_EQ(loaded.features.window, 40u);
   EXPECT_EQ(loaded.features.lag, 5u);
@@ -472,7 +474,7 @@ TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArt
   ASSERT_EQ(t.exit_code, 0) << where(t);
   const fs::path artifact = dir_ / "m.cepmodel";
   ASSERT_EQ(reg("export 1 --out " + artifact.string()).exit_code, 0);
-  const ModelArtifact loaded = loadArtifact(artifact);
+  const ModelArtifact loaded = cep::io::loadArtifactFile(artifact);
   EXPECT_EQ(loaded.method, DetectionMethod::kHybrid);
   EXPECT_EQ(loaded.classifier_input, ClassifierInput::kDeviation);
   ASSERT_TRUE(loaded.dbm.has_value());

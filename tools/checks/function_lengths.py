@@ -13,50 +13,7 @@ import pathlib
 import re
 import sys
 
-
-def strip(text):
-    """Replaces comments and literals by spaces, keeping line breaks."""
-    out = []
-    i, n = 0, len(text)
-    while i < n:
-        c = text[i]
-        if text.startswith("//", i):
-            j = text.find("\n", i)
-            j = n if j < 0 else j
-            out.append(" " * (j - i))
-            i = j
-        elif text.startswith("/*", i):
-            j = text.find("*/", i + 2)
-            j = n if j < 0 else j + 2
-            out.append(re.sub(r"[^\n]", " ", text[i:j]))
-            i = j
-        elif c == "R" and text.startswith('R"', i) and (i == 0 or not (text[i - 1].isalnum() or text[i - 1] == "_")):
-            k = text.find("(", i + 2)
-            delim = text[i + 2:k]
-            end = text.find(")" + delim + '"', k)
-            j = n if end < 0 else end + len(delim) + 2
-            out.append(re.sub(r"[^\n]", " ", text[i:j]))
-            i = j
-        elif c in "\"'":
-            if c == "'" and i > 0 and text[i - 1].isalnum():  # digit separator 1'000
-                out.append(" ")
-                i += 1
-                continue
-            j = i + 1
-            while j < n and text[j] != c:
-                j += 2 if text[j] == "\\" else 1
-            j += 1
-            out.append(re.sub(r"[^\n]", " ", text[i:j]))
-            i = j
-        elif c == "#" and (i == 0 or text[i - 1] == "\n"):  # preprocessor line
-            j = text.find("\n", i)
-            j = n if j < 0 else j
-            out.append(" " * (j - i))
-            i = j
-        else:
-            out.append(c)
-            i += 1
-    return "".join(out)
+from cpp_lexer import strip
 
 
 HEAD = re.compile(r"(\)|\bconst|\bnoexcept|\boverride|\bfinal|\bmutable)\s*$")
@@ -86,9 +43,11 @@ def functions(path):
             if kind == "function":
                 line0 = text.count("\n", 0, start) + 1
                 line1 = text.count("\n", 0, i) + 1
-                sig = text[max(0, start - 300):start]
-                name = re.findall(r"([~\w:]+)\s*\(", sig)
-                found.append((line1 - line0 + 1, str(path), line0, name[-1] if name else "?"))
+                # The signature runs from the previous ';', '{' or '}' to the body; the function's
+                # name is the first identifier there that a '(' follows (not an initialiser's).
+                sig = re.split(r"[;{}]", text[max(0, start - 600):start])[-1]
+                name = re.search(r"([~\w:]+)\s*\(", sig)
+                found.append((line1 - line0 + 1, str(path), line0, name.group(1) if name else "?"))
     return found
 
 

@@ -19,7 +19,7 @@
 
 #include "cep/core/contact_event_pipeline.hpp"
 #include "cep/core/error.hpp"
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/core/recording_csv.hpp"
@@ -27,12 +27,16 @@
 #include "cep/trainer/labelling.hpp"
 #include "cep/trainer/registry_job_control.hpp"
 #include "cep/trainer/replay.hpp"
+#include "cep/io/recording_file.hpp"
+#include "cep/io/artifact_file.hpp"
 
 namespace cep::trainer::cli {
 namespace {
 
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
+using analysis::Evaluation;
+using analysis::EventOutcome;
 
 
 std::vector<std::filesystem::path> csvFiles(const std::filesystem::path& dir) {
@@ -270,7 +274,7 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
   std::vector<Recording> recs;
   std::vector<LabellingInput> inputs;
   const auto files = csvFiles(o.recordings);
-  for (const auto& f : files) recs.push_back(readRecordingCsv(f));
+  for (const auto& f : files) recs.push_back(cep::io::readRecordingFile(f));
   ChannelSet channels = ChannelSet::all();
   for (std::size_t i = 0; i < files.size(); ++i) {
     inputs.push_back({files[i].stem().string(), &recs[i], nullptr});
@@ -314,7 +318,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     const auto splits = manifestSplits(*o.recordings);
     for (const auto& f : csvFiles(*o.recordings)) {
       const std::string name = f.stem().string();
-      pool.emplace(name, readRecordingCsv(f));
+      pool.emplace(name, cep::io::readRecordingFile(f));
       const auto it = splits.find(f.filename().string());
       if (o.split.empty() || (it != splits.end() && it->second == o.split)) names.push_back(name);
     }
@@ -556,7 +560,7 @@ int runExport(const std::filesystem::path& registry, std::int64_t version, const
     version = active->version;
   }
   const std::string bytes = reg.modelArtifact(version);
-  saveArtifact(parseArtifact(bytes, "model " + std::to_string(version)), artifact);
+  cep::io::saveArtifactFile(parseArtifact(bytes, "model " + std::to_string(version)), artifact);
   out << "wrote model " << version << " to " << artifact.string() << '\n';
   if (report) {
     std::ofstream f(*report, std::ios::binary);

@@ -10,7 +10,6 @@
 ///   shortest representation that round-trips, so a load reproduces the model bit for bit.
 
 #include <cstdint>
-#include <filesystem>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -99,10 +98,5 @@ std::string serializeArtifact(const ModelArtifact& artifact);
 ModelArtifact parseArtifact(std::string_view bytes, const std::string& source = "artifact");
 /// SHA-256 (hex) of the artifact bytes as stored, for registries and logs.
 std::string artifactChecksum(std::string_view bytes);
-
-/// Writes the artifact to `path` atomically (temporary file, then rename). Throws Error.
-void saveArtifact(const ModelArtifact& artifact, const std::filesystem::path& path);
-/// Reads and parses an artifact file. Throws ModelError (or Error if it cannot be read).
-ModelArtifact loadArtifact(const std::filesystem::path& path);
 
 }  // namespace cep

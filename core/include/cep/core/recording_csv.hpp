@@ -15,19 +15,15 @@
 ///   `contact_force` true contact force magnitude [N], >= 0.
 /// Cells are trimmed of spaces and tabs; CRLF line ends and a UTF-8 byte-order mark are accepted.
 /// Every function here is reentrant (no shared state); concurrent calls on different streams are safe.
+/// Files are read and written (atomically) at the edges, by cep::io (io/include/cep/io/recording_file.hpp).
 
-#include <filesystem>
 #include <iosfwd>
 #include <string>
+#include <string_view>
 
 #include "cep/core/recording.hpp"
 
 namespace cep {
-
-/// Reads the recording CSV at `path`. All or nothing: either the whole file is valid and is
-/// returned, or RecordingError(path, line, reason) is thrown (line 0 when the file cannot be
-/// opened or read; the reason then carries the OS error).
-Recording readRecordingCsv(const std::filesystem::path& path);
 
 /// Parses a recording CSV from `in`; `source_name` names it in error messages. Throws
 /// RecordingError(source_name, line, reason) for: empty input, missing header, missing `t`,
@@ -36,6 +32,8 @@ Recording readRecordingCsv(const std::filesystem::path& path);
 /// event id, negative contact_force, malformed or duplicate metadata, non-positive metadata
 /// sample_rate_hz, blank line after the header (a single newline at the end is fine), no data rows.
 Recording parseRecordingCsv(std::istream& in, const std::string& source_name);
+/// As above, from the whole text of a recording (a file's or a registry blob's bytes).
+Recording parseRecordingCsv(std::string_view text, const std::string& source_name);
 
 /// Writes `r` as CSV: metadata lines, header (t, r.channels.columnNames(), then label, event,
 /// contact_force for the non-empty ground-truth vectors), one row per frame. Numbers are written
@@ -46,11 +44,7 @@ Recording parseRecordingCsv(std::istream& in, const std::string& source_name);
 /// that is empty, duplicated or contains ':', ',' or whitespace, a value with a line break or
 /// surrounding whitespace, a non-positive sample_rate_hz. Throws Error if the stream fails.
 void writeRecordingCsv(const Recording& r, std::ostream& out);
-
-/// Writes `r` to `path` atomically: the CSV goes to `path` + ".tmp", is flushed to disk, then
-/// renamed over `path`, so `path` is never left half-written. Throws InvalidArgument as the
-/// stream overload, Error (with the OS reason) if the file cannot be written or renamed; the
-/// temporary file is removed on failure.
-void writeRecordingCsv(const Recording& r, const std::filesystem::path& path);
+/// The bytes writeRecordingCsv() writes, as a string (throws as it does).
+std::string formatRecordingCsv(const Recording& r);
 
 }  // namespace cep

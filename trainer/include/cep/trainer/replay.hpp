@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "cep/core/contact_event_pipeline.hpp"
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/reaction_policy.hpp"
 #include "cep/trainer/labelling.hpp"
 
@@ -21,7 +21,7 @@ namespace cep::trainer {
 /// One replayed recording.
 struct ReplayResult {
   std::string name;
-  Evaluation evaluation;
+  analysis::Evaluation evaluation;
   /// Per frame, in recording order (for per-frame analyses such as `cep-trainer evaluate --dump`).
   std::vector<bool> detected;
   std::vector<ContactClass> verdicts;

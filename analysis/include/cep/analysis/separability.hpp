@@ -32,7 +32,7 @@
 #include "cep/core/frame.hpp"
 #include "cep/core/recording.hpp"
 
-namespace cep {
+namespace cep::analysis {
 
 /// Number of whole-event descriptors after the window features in an EventSummary.
 inline constexpr std::size_t kEventDescriptorCount = 4;
@@ -126,4 +126,4 @@ HeldOutAccuracy leaveOneRecordingOut(std::span<const EventSummary> events, Conta
 HeldOutAccuracy heldOutRecordings(std::span<const EventSummary> events, std::span<const std::size_t> test_recordings,
                                   ContactClass a, ContactClass b, std::span<const std::size_t> features = {});
 
-}  // namespace cep
+}  // namespace cep::analysis

@@ -1,4 +1,4 @@
-#include "cep/core/recording_stats.hpp"
+#include "cep/analysis/recording_stats.hpp"
 
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 
 #include "cep/core/error.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 constexpr double kRate = 500.0;
@@ -331,4 +331,4 @@ TEST(RecordingStats, RejectsMismatchedGroundTruth) {
 }
 
 }  // namespace
-}  // namespace cep
+}  // namespace cep::analysis

@@ -1,4 +1,4 @@
-#include "cep/core/separability.hpp"
+#include "cep/analysis/separability.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,10 +11,10 @@
 #include "cep/core/error.hpp"
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/motion_features.hpp"
-#include "cep/core/recording_stats.hpp"
+#include "cep/analysis/recording_stats.hpp"
 #include "support/test_data.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 constexpr ContactClass kA = ContactClass::kTaskContact;
@@ -363,4 +363,4 @@ TEST(Separability, RejectsUnusableInputs) {
 }
 
 }  // namespace
-}  // namespace cep
+}  // namespace cep::analysis

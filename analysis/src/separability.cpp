@@ -1,4 +1,4 @@
-#include "cep/core/separability.hpp"
+#include "cep/analysis/separability.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,9 +9,9 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/motion_features.hpp"
-#include "cep/core/recording_stats.hpp"
+#include "cep/analysis/recording_stats.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 std::string className(ContactClass c) {
@@ -308,4 +308,4 @@ HeldOutAccuracy heldOutRecordings(std::span<const EventSummary> events, std::spa
   return res;
 }
 
-}  // namespace cep
+}  // namespace cep::analysis

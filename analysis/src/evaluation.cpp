@@ -1,4 +1,4 @@
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 
 #include <cmath>
 #include <string>
@@ -6,7 +6,7 @@
 #include "cep/core/error.hpp"
 #include "cep/core/training_set.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 bool isStop(Reaction r) { return r == Reaction::kStop || r == Reaction::kRetract; }
@@ -148,4 +148,4 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
   return ev;
 }
 
-}  // namespace cep
+}  // namespace cep::analysis

@@ -1,10 +1,10 @@
-#include "cep/core/evaluation.hpp"
+#include "cep/analysis/evaluation.hpp"
 
 #include <gtest/gtest.h>
 
 #include "cep/core/error.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 // 100 samples at 100 Hz: a control event at 10..30, a collision event at 60..80 whose
@@ -161,4 +161,4 @@ TEST(Evaluation, RejectsMismatchedSizesAndMissingGroundTruth) {
 }
 
 }  // namespace
-}  // namespace cep
+}  // namespace cep::analysis

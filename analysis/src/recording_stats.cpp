@@ -1,4 +1,4 @@
-#include "cep/core/recording_stats.hpp"
+#include "cep/analysis/recording_stats.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include "cep/core/error.hpp"
 #include "cep/core/training_set.hpp"
 
-namespace cep {
+namespace cep::analysis {
 namespace {
 
 void checkGroundTruthSizes(const Recording& r, const char* who) {
@@ -306,4 +306,4 @@ std::vector<ClassStats> aggregateByClass(std::span<const EventStats> events) {
   return out;
 }
 
-}  // namespace cep
+}  // namespace cep::analysis

@@ -13,7 +13,7 @@
 #include "cep/core/reaction_policy.hpp"
 #include "cep/core/recording.hpp"
 
-namespace cep {
+namespace cep::analysis {
 
 /// Outcome for one true contact event (a run of samples with the same non-zero `event` id).
 struct EventOutcome {
@@ -62,4 +62,4 @@ struct EvaluationOptions {
 Evaluation evaluate(const Recording& recording, std::span<const ContactClass> verdicts,
                     std::span<const Reaction> reactions, const EvaluationOptions& options = {});
 
-}  // namespace cep
+}  // namespace cep::analysis

@@ -40,7 +40,7 @@
 #include "cep/core/frame.hpp"
 #include "cep/core/recording.hpp"
 
-namespace cep {
+namespace cep::analysis {
 
 /// One true contact event of a recording (a maximal run of one non-zero `event` id).
 struct TrueContactEvent {
@@ -149,4 +149,4 @@ struct ClassStats {
 /// One ClassStats per class that has events, in class-id order.
 std::vector<ClassStats> aggregateByClass(std::span<const EventStats> events);
 
-}  // namespace cep
+}  // namespace cep::analysis

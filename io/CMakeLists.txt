@@ -1,0 +1,12 @@
+# cep::io — the file system at the edges: recordings and model artifacts read from and written
+# (atomically) to files, for the CLIs, the twin's dataset writer and the trainer. cep::core
+# works on bytes and streams only.
+add_library(cep_io STATIC
+  src/atomic_file.cpp
+  src/recording_file.cpp
+  src/artifact_file.cpp
+)
+add_library(cep::io ALIAS cep_io)
+target_include_directories(cep_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cep_io PUBLIC cep::core PRIVATE cep::build_flags)
+set_target_properties(cep_io PROPERTIES POSITION_INDEPENDENT_CODE ON)
