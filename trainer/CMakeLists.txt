@@ -21,6 +21,7 @@ target_link_libraries(cep_trainer
 add_executable(cep-trainer
   cli/main.cpp
   cli/commands.cpp
+  cli/evaluate.cpp
 )
 target_link_libraries(cep-trainer PRIVATE cep::trainer cep::registry cep::core cep::io CLI11::CLI11
   nlohmann_json::nlohmann_json cep::build_flags)

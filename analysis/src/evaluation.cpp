@@ -1,5 +1,6 @@
 #include "cep/analysis/evaluation.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -65,9 +66,9 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
   checkSize(r.labels.size(), "label");
   checkSize(r.events.size(), "event");
   checkSize(r.contact_force.size(), "contact_force");
-  if (!(options.decision_time_s >= 0.0) || !std::isfinite(options.decision_time_s)) {
-    throw InvalidArgument("evaluate: decision_time_s must be a finite time >= 0 s, got " +
-                          std::to_string(options.decision_time_s));
+  if (!(options.decision_horizon_s >= 0.0) || !std::isfinite(options.decision_horizon_s)) {
+    throw InvalidArgument("evaluate: decision_horizon_s must be a finite time >= 0 s, got " +
+                          std::to_string(options.decision_horizon_s));
   }
   Evaluation ev;
   for (std::size_t i = 0; i < r.labels.size(); ++i) {
@@ -111,7 +112,7 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
     std::size_t labelled = 0, right = 0;
     for (std::size_t s = e.begin; s < e.end; ++s) {
       if (!e.first_verdict && verdicts[s] != ContactClass::kNone) e.first_verdict = verdicts[s];
-      if (verdicts[s] != ContactClass::kNone && r.frames[s].t <= r.frames[onset].t + options.decision_time_s) {
+      if (verdicts[s] != ContactClass::kNone && r.frames[s].t <= r.frames[onset].t + options.decision_horizon_s) {
         e.decision_verdict = verdicts[s];
       }
       if (isStop(reactions[s])) {
@@ -146,6 +147,91 @@ Evaluation evaluate(const Recording& r, std::span<const ContactClass> verdicts, 
     if (onset && !in_collision[s]) ++ev.false_stops;
   }
   return ev;
+}
+
+double Tally::fraction() const noexcept {
+  return total == 0 ? 0.0 : static_cast<double>(right) / static_cast<double>(total);
+}
+
+const ClassEvents* EvaluationSummary::of(ContactClass c) const noexcept {
+  for (const auto& k : classes) {
+    if (k.truth == c) return &k;
+  }
+  return nullptr;
+}
+
+namespace {
+
+std::optional<double> median(std::vector<double> v) {
+  if (v.empty()) return std::nullopt;
+  std::sort(v.begin(), v.end());
+  const std::size_t mid = v.size() / 2;
+  return v.size() % 2 == 1 ? v[mid] : (v[mid - 1] + v[mid]) / 2.0;
+}
+
+ClassEvents classEvents(const Evaluation& e, ContactClass c) {
+  ClassEvents k;
+  k.truth = c;
+  std::vector<double> latency;
+  for (const auto& ev : e.events) {
+    if (ev.truth != c) continue;
+    for (Tally* t : {&k.strict, &k.first_verdict, &k.decision_verdict}) ++t->total;
+    k.strict.right += ev.correct ? 1 : 0;
+    k.first_verdict.right += ev.first_verdict == c ? 1 : 0;
+    k.decision_verdict.right += ev.decision_verdict == c ? 1 : 0;
+    if (ev.latency_s) latency.push_back(*ev.latency_s);
+  }
+  k.median_latency_s = median(std::move(latency));
+  return k;
+}
+
+template <class RightA, class RightB>
+std::optional<TwoWayDecision> twoWay(const Evaluation& e, ContactClass a, ContactClass b, RightA right_a, RightB right_b) {
+  TwoWayDecision d;
+  d.a = a;
+  d.b = b;
+  for (const auto& ev : e.events) {
+    if (ev.truth == a) {
+      ++d.a_right.total;
+      d.a_right.right += right_a(ev.decision_verdict) ? 1 : 0;
+    } else if (ev.truth == b) {
+      ++d.b_right.total;
+      d.b_right.right += right_b(ev.decision_verdict) ? 1 : 0;
+    }
+  }
+  if (d.a_right.total == 0 || d.b_right.total == 0) return std::nullopt;
+  return d;
+}
+
+}  // namespace
+
+EvaluationSummary summarise(const Evaluation& e, double decision_horizon_s) {
+  using C = ContactClass;
+  using Verdict = std::optional<ContactClass>;
+  EvaluationSummary s;
+  s.decision_horizon_s = decision_horizon_s;
+  for (ContactClass c : kAllContactClasses) {
+    ClassEvents k = classEvents(e, c);
+    if (k.strict.total == 0) continue;
+    if (c == C::kTaskContact || c == C::kControlContact) {
+      s.task_and_control.right += k.strict.right;
+      s.task_and_control.total += k.strict.total;
+    }
+    s.classes.push_back(k);
+  }
+  const ClassEvents* task = s.of(C::kTaskContact);
+  const ClassEvents* control = s.of(C::kControlContact);
+  if (task != nullptr && control != nullptr) {
+    s.first_verdict_task_control_balanced = (task->first_verdict.fraction() + control->first_verdict.fraction()) / 2.0;
+    s.decision_task_control_balanced = (task->decision_verdict.fraction() + control->decision_verdict.fraction()) / 2.0;
+  }
+  s.task_vs_human = twoWay(
+      e, C::kTaskContact, C::kControlContact, [](const Verdict& v) { return v == C::kTaskContact; },
+      [](const Verdict& v) { return v == C::kControlContact || v == C::kCollision; });
+  s.control_vs_collision = twoWay(
+      e, C::kControlContact, C::kCollision, [](const Verdict& v) { return v != C::kCollision; },
+      [](const Verdict& v) { return v == C::kCollision; });
+  return s;
 }
 
 }  // namespace cep::analysis

@@ -117,20 +117,20 @@ TEST(Evaluation, DecisionVerdictIsTheLatestVerdictUpToOnsetPlusTheDecisionTime) 
   v[18] = ContactClass::kControlContact;
   for (std::size_t i = 19; i < 30; ++i) v[i] = ContactClass::kTaskContact;
   EvaluationOptions o;
-  o.decision_time_s = 0.045;  // up to t = 0.175 s: sample 17, the latest verdict is sample 15's
+  o.decision_horizon_s = 0.045;  // up to t = 0.175 s: sample 17, the latest verdict is sample 15's
   Evaluation ev = evaluate(r, v, re, o);
   EXPECT_EQ(ev.events[0].first_verdict, ContactClass::kCollision);
   EXPECT_EQ(ev.events[0].decision_verdict, ContactClass::kTaskContact);
-  o.decision_time_s = 0.055;  // up to t = 0.185 s: sample 18
+  o.decision_horizon_s = 0.055;  // up to t = 0.185 s: sample 18
   ev = evaluate(r, v, re, o);
   EXPECT_EQ(ev.events[0].decision_verdict, ContactClass::kControlContact);
-  o.decision_time_s = 0.0;  // at onset: sample 13
+  o.decision_horizon_s = 0.0;  // at onset: sample 13
   EXPECT_EQ(evaluate(r, v, re, o).events[0].decision_verdict, ContactClass::kTaskContact);
   // The default (0.3 s) reaches past the event's end: its last verdict.
   EXPECT_EQ(evaluate(r, v, re).events[0].decision_verdict, ContactClass::kTaskContact);
   // No verdict inside the collision event: no decision.
   EXPECT_FALSE(evaluate(r, v, re).events[1].decision_verdict.has_value());
-  o.decision_time_s = -0.1;
+  o.decision_horizon_s = -0.1;
   EXPECT_THROW(evaluate(r, v, re, o), InvalidArgument);
 }
 

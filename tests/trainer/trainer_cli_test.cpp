@@ -383,7 +383,7 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
   const fs::path recs = writeCollection("recs");
   ASSERT_EQ(reg("train --recordings " + recs.string() + " --method tbm" + kFast + "--quiet").exit_code, 0);
   const fs::path raw = dir_ / "raw", filtered = dir_ / "filtered";
-  const CliRun a = reg("evaluate 1 --split all --filter 0 --dump " + raw.string());
+  const CliRun a = reg("evaluate 1 --split all --filter-time-constant 0 --dump " + raw.string());
   ASSERT_EQ(a.exit_code, 0) << where(a);
   EXPECT_NE(a.out.find("strict event accuracy"), std::string::npos) << a.out;
   const CliRun b = reg("evaluate 1 --split all --dump " + filtered.string());
@@ -396,7 +396,7 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
     for (std::size_t i = 1; i < rows.size(); ++i) {
       const auto c = splitCsv(rows[i]);
       ASSERT_EQ(c.size(), 11u) << rows[i];
-      EXPECT_EQ(c[2], c[3]) << "--filter 0: the verdict is the window's own: " << rows[i];
+      EXPECT_EQ(c[2], c[3]) << "--filter-time-constant 0: the verdict is the window's own: " << rows[i];
       const double sum = std::stod(c[4]) + std::stod(c[5]) + std::stod(c[6]) + std::stod(c[7]);
       if (sum == 0.0) continue;  // not classified
       ++classified;
@@ -458,11 +458,64 @@ TEST_F(TrainerCliTest, EvaluateDumpsVerdictsProbabilitiesAndTheEventFilterSettin
   ASSERT_EQ(vote.exit_code, 0) << where(vote);
   EXPECT_NE(vote.out.find("verdict at onset + 300 ms right:"), std::string::npos);
   EXPECT_NE(reg("evaluate 1 --split all --filter-mode majority").exit_code, 0);
-  const CliRun bad = reg("evaluate 1 --split all --filter -1");
+  const CliRun bad = reg("evaluate 1 --split all --filter-time-constant -1");
   EXPECT_NE(bad.exit_code, 0);
-  const CliRun delay = reg("evaluate 1 --split all --filter 0 --decision-delay 0.1");
+  const CliRun delay = reg("evaluate 1 --split all --filter-time-constant 0 --decision-delay 0.1");
   EXPECT_EQ(delay.exit_code, 2) << where(delay);
   EXPECT_NE(delay.err.find("decision_delay_s needs time_constant_s"), std::string::npos) << delay.err;
+}
+
+TEST_F(TrainerCliTest, EvaluateSelectsRecordingsBySplitNameAndTaskAndExplainsAnEmptySelection) {
+  const fs::path recs = writeCollection("recs");
+  ASSERT_EQ(reg("train --recordings " + recs.string() + " --method tbm" + kFast + "--quiet").exit_code, 0);
+  // A directory as `cep-sim run` leaves it: no manifest, no split metadata. The default split
+  // (test) selects nothing; the error says why and how to replay everything.
+  const CliRun none = reg("evaluate 1 --recordings " + recs.string());
+  EXPECT_EQ(none.exit_code, 2) << where(none);
+  for (const char* hint : {"split test", "8 of split none", "no manifest.json", "cep-sim run", "--split all"}) {
+    EXPECT_NE(none.err.find(hint), std::string::npos) << hint << "\n" << where(none);
+  }
+  const CliRun all = reg("evaluate 1 --recordings " + recs.string() + " --split all");
+  ASSERT_EQ(all.exit_code, 0) << where(all);
+  EXPECT_NE(all.out.find("on 6 recordings of split all"), std::string::npos) << all.out;  // the free-air runs have no ground truth
+  // A recording's own `split` metadata counts when no manifest names it.
+  {
+    Recording r = io::readRecordingFile(recs / "task_1_control.csv");
+    r.setMeta("split", "test");
+    io::writeRecordingFile(r, recs / "task_1_control.csv");
+  }
+  const CliRun by_meta = reg("evaluate 1 --recordings " + recs.string());
+  ASSERT_EQ(by_meta.exit_code, 0) << where(by_meta);
+  EXPECT_NE(by_meta.out.find("on 1 recordings of split test"), std::string::npos) << by_meta.out;
+  // --split is one of test, train, all.
+  const CliRun bogus = reg("evaluate 1 --split bogus");
+  EXPECT_NE(bogus.exit_code, 0);
+  EXPECT_NE(bogus.err.find("bogus"), std::string::npos) << where(bogus);
+  // Registry recordings by name (any split) and by task.
+  const CliRun named = reg("evaluate 1 --recording task_0_control --recording task_1_collision");
+  ASSERT_EQ(named.exit_code, 0) << where(named);
+  EXPECT_NE(named.out.find("on 2 recordings named by --recording"), std::string::npos) << named.out;
+  EXPECT_NE(named.out.find("task_0_control"), std::string::npos);
+  EXPECT_EQ(named.out.find("task_0_collision"), std::string::npos) << named.out;
+  const CliRun missing = reg("evaluate 1 --recording no_such_run");
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.err.find("--recording no_such_run: no such recording"), std::string::npos) << where(missing);
+  const CliRun task = reg("evaluate 1 --split all --task task_1");
+  ASSERT_EQ(task.exit_code, 0) << where(task);
+  EXPECT_NE(task.out.find("of task task_1"), std::string::npos) << task.out;
+  EXPECT_EQ(task.out.find("task_0_"), std::string::npos) << task.out;
+  const CliRun no_task = reg("evaluate 1 --split all --task painting");
+  EXPECT_EQ(no_task.exit_code, 2);
+  EXPECT_NE(no_task.err.find("tasks: task_0 task_1"), std::string::npos) << where(no_task);
+  // The event filter's time constant is --filter-time-constant; --filter no longer reads like
+  // a filter of recordings.
+  EXPECT_NE(reg("evaluate 1 --split all --filter 0").exit_code, 0);
+  // The decision horizon is a parameter: the printed horizon and the JSON follow it.
+  const fs::path figures = dir_ / "h.json";
+  const CliRun h = reg("evaluate 1 --split all --decision-horizon 0.15 --json " + figures.string());
+  ASSERT_EQ(h.exit_code, 0) << where(h);
+  EXPECT_NE(h.out.find("verdict at onset + 150 ms right:"), std::string::npos) << h.out;
+  EXPECT_EQ(json::parse(slurp(figures))["decision_horizon_s"].get<double>(), 0.15);
 }
 
 TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArtifactAndRefusedForTbm) {
@@ -489,7 +542,7 @@ TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArt
     EXPECT_NE(ev.out.find("verdict at onset + 300 ms"), std::string::npos) << where(ev);
   }
   EXPECT_NE(reg("evaluate 1 --split all --impact-window 0").exit_code, 0);
-  const CliRun no_filter = reg("evaluate 1 --split all --filter 0 --impact-window 0.2");
+  const CliRun no_filter = reg("evaluate 1 --split all --filter-time-constant 0 --impact-window 0.2");
   EXPECT_EQ(no_filter.exit_code, 2) << where(no_filter);
   EXPECT_NE(no_filter.err.find("impact_window_s needs time_constant_s"), std::string::npos) << no_filter.err;
   const CliRun tbm_motion = reg("train --method tbm --motion-features true" + kFast + "--quiet");

@@ -7,13 +7,19 @@
 #include <ostream>
 #include <string>
 
+#include <vector>
+
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/contact_event_pipeline.hpp"
+#include "cep/core/recording_kind.hpp"
+#include "cep/registry/registry.hpp"
 #include "cep/trainer/training_job.hpp"
 
 namespace cep::trainer::cli {
 
-/// The whole file; throws cep::Error naming it when it cannot be read.
-std::string readFile(const std::filesystem::path& p);
+/// Opens a registry that must already exist (commands that only read or administer it should
+/// not create an empty database at a mistyped path). Throws Error naming the path.
+registry::Registry openExistingRegistry(const std::filesystem::path& path);
 
 /// `import`: store a directory of CSV recordings (split from manifest.json when present).
 struct ImportOptions {
@@ -47,8 +53,12 @@ int runSegments(const SegmentsOptions& o, std::ostream& out);
 struct EvaluateOptions {
   std::filesystem::path registry = "var/cep.db";
   std::int64_t version = 0;                        ///< 0 = the active model
-  std::string split = "test";                      ///< "" = all
+  std::optional<Split> split = Split::kTest;       ///< recordings of this split; nullopt = all
   std::optional<std::filesystem::path> recordings; ///< a directory instead of the registry's recordings
+  std::vector<std::string> names;                  ///< exactly these recordings (any split), if given
+  std::optional<std::string> task;                 ///< only recordings of this task (metadata `task`)
+  /// [s] after onset: the verdict in force then is scored against the single-threshold rules.
+  double decision_horizon_s = analysis::kDefaultDecisionHorizonS;
   std::optional<std::filesystem::path> json_out;   ///< write the figures as JSON here
   /// Write one CSV per replayed recording here: t,detected,verdict,reaction,label,event.
   std::optional<std::filesystem::path> dump_dir;

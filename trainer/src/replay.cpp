@@ -40,7 +40,7 @@ ReplayResult replayOne(const std::shared_ptr<const PipelineModel>& model, const 
       pipeline.resumeReactions();
     }
   }
-  out.evaluation = analysis::evaluate(r, out.verdicts, out.reactions);
+  out.evaluation = analysis::evaluate(r, out.verdicts, out.reactions, options.evaluation);
   return out;
 }
 

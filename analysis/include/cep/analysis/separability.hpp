@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "cep/analysis/evaluation.hpp"
 #include "cep/core/contact_class.hpp"
 #include "cep/core/feature_extractor.hpp"
 #include "cep/core/frame.hpp"
@@ -41,7 +42,9 @@ inline constexpr std::size_t kEventDescriptorCount = 4;
 struct SeparabilityOptions {
   /// Window parameters; sample_rate_hz is ignored (each recording's own rate is used).
   FeatureConfig features{};
-  double decision_window_s = 0.3;  ///< [s] windows ending in [onset, onset + this) are summarised (> 0)
+  /// [s] windows ending in [onset, onset + this) are summarised (> 0); the same horizon as the
+  /// pipeline's decision verdict (EvaluationOptions::decision_horizon_s) by default.
+  double decision_window_s = kDefaultDecisionHorizonS;
   double onset_force_n = 1.0;      ///< [N] true onset force (SPEC §7)
   std::size_t merge_gap = 0;       ///< [samples] bridge same-id event gaps shorter than this (trueContactEvents)
   /// Also summarise the planned-motion features (motion_features.hpp) against the recording's

@@ -40,6 +40,8 @@ struct ReplayOptions {
   std::optional<std::size_t> hold_frames;
   /// Event filter of the verdicts; nullopt = the pipeline's default (VerdictFilterConfig{}).
   std::optional<VerdictFilterConfig> filter;
+  /// How the replayed verdicts are scored (SPEC §7; the decision horizon).
+  analysis::EvaluationOptions evaluation;
 };
 
 /// Replays every input that has ground truth (inputs without label/event columns are skipped)
