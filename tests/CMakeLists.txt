@@ -49,6 +49,7 @@ add_executable(cep_io_tests
   support/test_model.cpp
   io/recording_file_test.cpp
   io/artifact_file_test.cpp
+  io/dataset_directory_test.cpp
 )
 target_include_directories(cep_io_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_io_tests PRIVATE cep::io cep::core GTest::gtest GTest::gtest_main LibSvm::svm

@@ -160,5 +160,71 @@ TEST(Evaluation, RejectsMismatchedSizesAndMissingGroundTruth) {
   EXPECT_THROW(evaluate(bare, v, re), InvalidArgument);
 }
 
+// Event outcomes written by hand, so summarise() is checked against counts done on paper.
+EventOutcome outcome(ContactClass truth, std::optional<ContactClass> first, std::optional<ContactClass> decision,
+                     bool correct, std::optional<double> latency_s) {
+  EventOutcome e;
+  e.truth = truth;
+  e.first_verdict = first;
+  e.decision_verdict = decision;
+  e.correct = correct;
+  e.latency_s = latency_s;
+  return e;
+}
+
+TEST(EvaluationSummary, CountsEachClassAndTheTwoWayQuestionsAsOnPaper) {
+  using C = ContactClass;
+  Evaluation ev;
+  ev.events = {
+      outcome(C::kTaskContact, C::kTaskContact, C::kTaskContact, true, 0.02),
+      outcome(C::kTaskContact, C::kControlContact, C::kTaskContact, false, 0.10),
+      outcome(C::kTaskContact, C::kTaskContact, C::kCollision, false, std::nullopt),
+      outcome(C::kControlContact, C::kControlContact, C::kControlContact, true, 0.05),
+      outcome(C::kControlContact, C::kTaskContact, C::kCollision, false, 0.30),
+      outcome(C::kCollision, C::kCollision, C::kCollision, true, 0.004),
+      outcome(C::kCollision, C::kControlContact, C::kControlContact, false, std::nullopt),
+  };
+  const EvaluationSummary s = summarise(ev, 0.25);
+  EXPECT_EQ(s.decision_horizon_s, 0.25);
+  ASSERT_EQ(s.classes.size(), 3u);  // no `none` events
+  const ClassEvents* task = s.of(C::kTaskContact);
+  ASSERT_NE(task, nullptr);
+  EXPECT_EQ(task->strict, (Tally{1, 3}));
+  EXPECT_EQ(task->first_verdict, (Tally{2, 3}));
+  EXPECT_EQ(task->decision_verdict, (Tally{2, 3}));
+  EXPECT_DOUBLE_EQ(*task->median_latency_s, (0.02 + 0.10) / 2.0);  // even count: mean of the middle two
+  const ClassEvents* control = s.of(C::kControlContact);
+  EXPECT_EQ(control->strict, (Tally{1, 2}));
+  EXPECT_EQ(control->decision_verdict, (Tally{1, 2}));
+  EXPECT_EQ(s.of(C::kCollision)->median_latency_s, 0.004);
+  EXPECT_EQ(s.of(C::kNone), nullptr);
+  EXPECT_EQ(s.task_and_control, (Tally{2, 5}));
+  EXPECT_DOUBLE_EQ(*s.first_verdict_task_control_balanced, (2.0 / 3.0 + 1.0 / 2.0) / 2.0);
+  EXPECT_DOUBLE_EQ(*s.decision_task_control_balanced, (2.0 / 3.0 + 1.0 / 2.0) / 2.0);
+  // Task vs human: the control event called collision is a human contact, so right.
+  ASSERT_TRUE(s.task_vs_human);
+  EXPECT_EQ(s.task_vs_human->a_right, (Tally{2, 3}));
+  EXPECT_EQ(s.task_vs_human->b_right, (Tally{2, 2}));
+  EXPECT_DOUBLE_EQ(s.task_vs_human->balanced(), (2.0 / 3.0 + 1.0) / 2.0);
+  // Control vs collision as the stop decision: the control event called collision is wrong,
+  // the collision called control is missed.
+  ASSERT_TRUE(s.control_vs_collision);
+  EXPECT_EQ(s.control_vs_collision->a_right, (Tally{1, 2}));
+  EXPECT_EQ(s.control_vs_collision->b_right, (Tally{1, 2}));
+}
+
+TEST(EvaluationSummary, TwoWayQuestionsNeedBothClasses) {
+  Evaluation ev;
+  ev.events = {outcome(ContactClass::kCollision, ContactClass::kCollision, ContactClass::kCollision, true, 0.0)};
+  const EvaluationSummary s = summarise(ev);
+  EXPECT_EQ(s.decision_horizon_s, kDefaultDecisionHorizonS);
+  EXPECT_FALSE(s.task_vs_human);
+  EXPECT_FALSE(s.control_vs_collision);
+  EXPECT_FALSE(s.decision_task_control_balanced);
+  EXPECT_EQ(s.task_and_control, (Tally{0, 0}));
+  EXPECT_EQ(s.task_and_control.fraction(), 0.0);
+  EXPECT_TRUE(summarise(Evaluation{}).classes.empty());
+}
+
 }  // namespace
 }  // namespace cep::analysis
