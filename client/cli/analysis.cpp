@@ -17,6 +17,7 @@
 #include "cep/analysis/recording_stats.hpp"
 #include "cep/analysis/separability.hpp"
 #include "cep/core/training_set.hpp"
+#include "cep/io/dataset_directory.hpp"
 #include "cep/io/recording_file.hpp"
 #include "commands.hpp"
 
@@ -27,105 +28,47 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using namespace analysis;  // the reports this file prints
 
-struct Listed {
-  fs::path path;
-  std::string name;  ///< as given in the manifest, or the file name
-  std::optional<std::string> split;
-};
-
-/// The recordings of `dir`: those of dir/manifest.json when it exists (an array of entries, or an
-/// object holding one under "recordings"; an entry is an object with "file" or a plain string),
-/// else every *.csv in name order.
-std::vector<Listed> listRecordings(const fs::path& dir) {
-  if (!fs::is_directory(dir)) throw Error("--recordings: " + dir.string() + " is not a directory");
-  std::vector<Listed> out;
-  const fs::path manifest = dir / "manifest.json";
-  if (fs::exists(manifest)) {
-    std::ifstream in(manifest);
-    if (!in) throw Error("cannot open " + manifest.string());
-    nlohmann::json j;
-    try {
-      in >> j;
-    } catch (const nlohmann::json::exception& e) {
-      throw Error(manifest.string() + ": not valid JSON: " + e.what());
-    }
-    const nlohmann::json* list = nullptr;
-    if (j.is_array()) {
-      list = &j;
-    } else if (j.is_object() && j.contains("recordings") && j["recordings"].is_array()) {
-      list = &j["recordings"];
-    } else {
-      throw Error(manifest.string() + ": expected an array of recordings or an object with a \"recordings\" array");
-    }
-    for (std::size_t i = 0; i < list->size(); ++i) {
-      const auto& e = (*list)[i];
-      Listed l;
-      if (e.is_string()) {
-        l.name = e.get<std::string>();
-      } else if (e.is_object() && e.contains("file") && e["file"].is_string()) {
-        l.name = e["file"].get<std::string>();
-        if (e.contains("split") && e["split"].is_string()) l.split = e["split"].get<std::string>();
-      } else {
-        throw Error(manifest.string() + ": recordings[" + std::to_string(i) + "] has no string \"file\"");
-      }
-      l.path = dir / l.name;
-      if (!fs::is_regular_file(l.path)) {
-        throw Error(manifest.string() + ": recordings[" + std::to_string(i) + "]: " + l.path.string() +
-                    " does not exist");
-      }
-      out.push_back(std::move(l));
-    }
-  } else {
-    for (const auto& entry : fs::directory_iterator(dir)) {
-      if (entry.is_regular_file() && entry.path().extension() == ".csv") {
-        out.push_back({entry.path(), entry.path().filename().string(), std::nullopt});
-      }
-    }
-    std::sort(out.begin(), out.end(), [](const Listed& a, const Listed& b) { return a.name < b.name; });
-  }
-  if (out.empty()) throw Error("--recordings: no recordings (*.csv or manifest.json) in " + dir.string());
-  return out;
-}
-
 struct Loaded {
-  std::string name;
-  std::string kind;
+  std::string name;   ///< the file name
+  std::string kind;   ///< metadata `kind`, "?" when absent
   Recording rec;
-  std::optional<std::string> split;  ///< manifest field, else metadata `split`
+  Split split = Split::kUnassigned;  ///< manifest field, else metadata `split`
 };
 
-/// Reads the listed recordings, keeping those of `split` (manifest field, else metadata `split`)
-/// when one is asked for. `each` runs per kept recording (index, loaded) before the progress line.
+/// Reads the recordings of `dir` (io::listDatasetDirectory), keeping those of `split` when one is
+/// asked for, and skipping the tasks' reference runs. `each` runs per kept recording (index,
+/// loaded) and returns the detail of its progress line.
 template <class Each>
-std::vector<std::string> forEachRecording(const fs::path& dir, const std::optional<std::string>& split,
-                                          std::ostream& log, Each each) {
-  const auto listed = listRecordings(dir);
+std::vector<std::string> forEachRecording(const fs::path& dir, const std::optional<Split>& split, std::ostream& log,
+                                          Each each) {
+  const io::DatasetDirectory listed = io::listDatasetDirectory(dir);
+  const std::size_t n = listed.recordings.size();
   std::vector<std::string> names;
-  std::size_t kept = 0;
-  for (std::size_t i = 0; i < listed.size(); ++i) {
+  for (std::size_t i = 0; i < n; ++i) {
     const auto t0 = Clock::now();
-    Loaded l{listed[i].name, {}, cep::io::readRecordingFile(listed[i].path), std::nullopt};
+    const io::DirectoryEntry& entry = listed.recordings[i];
+    Loaded l{entry.file, {}, io::readRecordingFile(entry.path), Split::kUnassigned};
     l.kind = l.rec.meta("kind").value_or("?");
-    const auto rec_split = listed[i].split ? listed[i].split : l.rec.meta("split");
-    l.split = rec_split;
-    if (split && rec_split != split) {
-      log << "[" << i + 1 << "/" << listed.size() << "] " << l.name << ": skipped (split " << rec_split.value_or("none")
-          << ")\n";
+    l.split = io::splitOf(entry, l.rec);
+    const std::string at = "[" + std::to_string(i + 1) + "/" + std::to_string(n) + "] " + l.name;
+    if (split && l.split != *split) {
+      log << at << ": skipped (split " << (l.split == Split::kUnassigned ? "none" : toString(l.split)) << ")\n";
       continue;
     }
     if (isTaskReference(l.rec)) {
-      log << "[" << i + 1 << "/" << listed.size() << "] " << l.name << ": skipped (the reference run of its task)\n";
+      log << at << ": skipped (the reference run of its task)\n";
       continue;
     }
-    const std::string detail = each(kept, l);
+    const std::string detail = each(names.size(), l);
     names.push_back(l.name);
-    ++kept;
     const double secs = std::chrono::duration<double>(Clock::now() - t0).count();
-    log << "[" << i + 1 << "/" << listed.size() << "] " << l.name << " (" << l.kind << "): " << detail << " ("
-        << std::fixed << std::setprecision(2) << secs << " s)\n"
+    log << at << " (" << l.kind << "): " << detail << " (" << std::fixed << std::setprecision(2) << secs << " s)\n"
         << std::defaultfloat;
   }
-  if (kept == 0) throw Error("--split " + split.value_or("") + ": no recording of that split in " + dir.string());
+  if (names.empty()) {
+    throw Error("--split " + std::string(split ? toString(*split) : "") + ": no recording of that split in " +
+                dir.string());
+  }
   return names;
 }
 
@@ -172,6 +115,97 @@ std::string describeRule(const ThresholdRule& r, const std::vector<std::string>&
   return s.str();
 }
 
+/// The section of `cep separability`'s report for class a against class b: the best rules
+/// in-sample, leave-one-recording-out, and (with `test_recordings`) train → test.
+void appendPairReport(std::ostream& md, std::span<const EventSummary> events, const std::vector<std::string>& names,
+                      std::span<const std::size_t> window_only, ContactClass a, ContactClass b, std::size_t top,
+                      const std::vector<std::size_t>* test_recordings) {
+  std::map<ContactClass, std::size_t> per_class, test_per_class;
+  for (const auto& e : events) {
+    ++per_class[e.cls];
+    if (test_recordings != nullptr &&
+        std::find(test_recordings->begin(), test_recordings->end(), e.recording) != test_recordings->end()) {
+      ++test_per_class[e.cls];
+    }
+  }
+  md << "\n## " << toString(a) << " (A) vs " << toString(b) << " (B)\n\n";
+  if (per_class[a] == 0 || per_class[b] == 0) {
+    md << "Not enough events: " << toString(a) << ' ' << per_class[a] << ", " << toString(b) << ' ' << per_class[b]
+       << ".\n";
+    return;
+  }
+  const auto rules = bestSingleThresholdRules(events, a, b, top);
+  md << "| rank | feature | rule | balanced accuracy |\n|---:|---|---|---:|\n";
+  for (std::size_t k = 0; k < rules.size(); ++k) {
+    md << "| " << k + 1 << " | `" << names[rules[k].feature] << "` | " << describeRule(rules[k], names, a) << " | "
+       << pct(rules[k].balanced_accuracy) << " |\n";
+  }
+  const auto loro = leaveOneRecordingOut(events, a, b);
+  const auto rules_w = bestSingleThresholdRules(events, a, b, 1, window_only);
+  const auto loro_w = leaveOneRecordingOut(events, a, b, window_only);
+  auto loroLine = [&](const HeldOutAccuracy& h) {
+    std::ostringstream s;
+    s << pct(h.balanced_accuracy) << " (A " << h.correct_a << "/" << h.events_a << ", B " << h.correct_b << "/"
+      << h.events_b << "; " << h.folds << (h.folds == 1 ? " fold, " : " folds, ") << h.folds_without_rule
+      << " without a rule)";
+    return s.str();
+  };
+  md << "\n| figure | all summaries | window features only |\n|---|---|---|\n";
+  md << "| best rule, in-sample | " << (rules.empty() ? "—" : pct(rules[0].balanced_accuracy)) << " | "
+     << (rules_w.empty() ? "—" : pct(rules_w[0].balanced_accuracy)) << " |\n";
+  md << "| best rule | " << (rules.empty() ? "—" : "`" + describeRule(rules[0], names, a) + "`") << " | "
+     << (rules_w.empty() ? "—" : "`" + describeRule(rules_w[0], names, a) + "`") << " |\n";
+  md << "| leave-one-recording-out | " << loroLine(loro) << " | " << loroLine(loro_w) << " |\n";
+  // The split a trained model is evaluated on (`cep-trainer evaluate`): comparable with it.
+  if (test_recordings != nullptr && test_per_class[a] > 0 && test_per_class[b] > 0) {
+    md << "| rule from split train, scored on split test | "
+       << loroLine(heldOutRecordings(events, *test_recordings, a, b)) << " | "
+       << loroLine(heldOutRecordings(events, *test_recordings, a, b, window_only)) << " |\n";
+  }
+}
+
+/// One recording's free-air residuals, for `cep stats`.
+struct ResidualRow {
+  std::string name, kind;
+  ResidualStats res;
+};
+
+/// `cep stats`' residual table (per recording, then pooled over free-air recordings and over
+/// the contact-free samples of the others) and the pooled free-air bias.
+void appendResidualTables(std::ostream& md, const std::vector<ResidualRow>& rows) {
+  md << "## Free-air residuals (RMS over contact-free samples)\n\n"
+        "Contact-free: every sample of a `free_air` recording; elsewhere samples with event 0 and no contact "
+        "label. tau_ext in Nm, force in N, moment in Nm.\n\n";
+  md << "| recording | kind | samples |";
+  for (int j = 1; j <= 7; ++j) md << " tau" << j << " |";
+  for (const char* d : {"fx", "fy", "fz", "mx", "my", "mz"}) md << ' ' << d << " |";
+  md << "\n|---|---|---:|";
+  for (int k = 0; k < 13; ++k) md << "---:|";
+  md << '\n';
+  auto resRow = [&](const std::string& name, const std::string& kind, const ResidualStats& r) {
+    md << "| " << name << " | " << kind << " | " << r.samples << " |";
+    for (double v : r.tau_rms) md << ' ' << num(v, 3) << " |";
+    for (double v : r.wrench_rms) md << ' ' << num(v, 3) << " |";
+    md << '\n';
+  };
+  std::vector<ResidualStats> free_air, contact_free;
+  for (const auto& r : rows) {
+    resRow(r.name, r.kind, r.res);
+    (r.kind == toString(RecordingKind::kFreeAir) ? free_air : contact_free).push_back(r.res);
+  }
+  if (!free_air.empty()) resRow("**pooled: free_air recordings**", "free_air", poolResiduals(free_air));
+  if (!contact_free.empty()) resRow("**pooled: contact-free samples of the others**", "—", poolResiduals(contact_free));
+  if (!free_air.empty()) {
+    const auto p = poolResiduals(free_air);
+    md << "\nBias (mean) of the pooled free-air residual: tau";
+    for (double v : p.tau_mean) md << ' ' << num(v, 3);
+    md << " Nm; wrench (N, Nm)";
+    for (double v : p.wrench_mean) md << ' ' << num(v, 3);
+    md << ".\n";
+  }
+
+}
+
 }  // namespace
 
 int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ostream& log) {
@@ -187,12 +221,11 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
   options.merge_gap = o.merge_gap;
   options.motion_features = o.motion_features;
   std::vector<std::size_t> test_recordings;  // indices of recordings of split `test`
-  std::map<ContactClass, std::size_t> test_per_class;  // their events per class
   bool has_train = false;
   const auto names_read = forEachRecording(o.recordings, o.split, log, [&](std::size_t index, Loaded& l) {
-    const bool is_test = l.split == "test";
+    const bool is_test = l.split == Split::kTest;
     if (is_test) test_recordings.push_back(index);
-    if (l.split == "train") has_train = true;
+    if (l.split == Split::kTrain) has_train = true;
     if (!channels) {
       channels = l.rec.channels;
       first_name = l.name;
@@ -224,9 +257,6 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
     if (!s.empty()) ++with_events;
     const std::string detail =
         std::to_string(s.size()) + " events summarised" + (skipped ? ", " + std::to_string(skipped) + " skipped" : "");
-    if (is_test) {
-      for (const auto& e : s) ++test_per_class[e.cls];
-    }
     events.insert(events.end(), std::make_move_iterator(s.begin()), std::make_move_iterator(s.end()));
     return detail;
   });
@@ -239,7 +269,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
   std::ostringstream md;
   md << "# Separability by a single threshold\n\n";
   md << "Recordings: " << names_read.size() << " read from `" << o.recordings.string() << "`"
-     << (o.split ? " (split " + *o.split + ")" : "") << ", " << with_events << " with contact events. Events:";
+     << (o.split ? " (split " + std::string(toString(*o.split)) + ")" : "") << ", " << with_events << " with contact events. Events:";
   for (const auto& [c, n] : per_class) md << ' ' << toString(c) << ' ' << n << ';';
   md << " skipped " << skipped_total << " (no class, or no full window in the decision window).";
   if (o.merge_gap > 0) md << " Runs of one event id less than " << o.merge_gap << " samples apart count as one event.";
@@ -253,38 +283,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
         "Leave-one-recording-out (LORO) chooses feature and cut without the held-out recording — "
         "the honest figure.\n";
   for (const auto& [a, b] : pairs) {
-    md << "\n## " << toString(a) << " (A) vs " << toString(b) << " (B)\n\n";
-    if (per_class[a] == 0 || per_class[b] == 0) {
-      md << "Not enough events: " << toString(a) << ' ' << per_class[a] << ", " << toString(b) << ' ' << per_class[b]
-         << ".\n";
-      continue;
-    }
-    const auto rules = bestSingleThresholdRules(events, a, b, o.top);
-    md << "| rank | feature | rule | balanced accuracy |\n|---:|---|---|---:|\n";
-    for (std::size_t k = 0; k < rules.size(); ++k) {
-      md << "| " << k + 1 << " | `" << names[rules[k].feature] << "` | " << describeRule(rules[k], names, a) << " | "
-         << pct(rules[k].balanced_accuracy) << " |\n";
-    }
-    const auto loro = leaveOneRecordingOut(events, a, b);
-    const auto rules_w = bestSingleThresholdRules(events, a, b, 1, window_only);
-    const auto loro_w = leaveOneRecordingOut(events, a, b, window_only);
-    auto loroLine = [&](const HeldOutAccuracy& h) {
-      std::ostringstream s;
-      s << pct(h.balanced_accuracy) << " (A " << h.correct_a << "/" << h.events_a << ", B " << h.correct_b << "/"
-        << h.events_b << "; " << h.folds << (h.folds == 1 ? " fold, " : " folds, ") << h.folds_without_rule << " without a rule)";
-      return s.str();
-    };
-    md << "\n| figure | all summaries | window features only |\n|---|---|---|\n";
-    md << "| best rule, in-sample | " << (rules.empty() ? "—" : pct(rules[0].balanced_accuracy)) << " | "
-       << (rules_w.empty() ? "—" : pct(rules_w[0].balanced_accuracy)) << " |\n";
-    md << "| best rule | " << (rules.empty() ? "—" : "`" + describeRule(rules[0], names, a) + "`") << " | "
-       << (rules_w.empty() ? "—" : "`" + describeRule(rules_w[0], names, a) + "`") << " |\n";
-    md << "| leave-one-recording-out | " << loroLine(loro) << " | " << loroLine(loro_w) << " |\n";
-    // The split a trained model is evaluated on (`cep-trainer evaluate`): comparable with it.
-    if (has_train && test_per_class[a] > 0 && test_per_class[b] > 0) {
-      md << "| rule from split train, scored on split test | " << loroLine(heldOutRecordings(events, test_recordings, a, b))
-         << " | " << loroLine(heldOutRecordings(events, test_recordings, a, b, window_only)) << " |\n";
-    }
+    appendPairReport(md, events, names, window_only, a, b, o.top, has_train ? &test_recordings : nullptr);
   }
   md << "\nComputed in " << num(std::chrono::duration<double>(Clock::now() - t0).count(), 1) << " s.\n";
   emit(md.str(), o.out, out);
@@ -292,11 +291,7 @@ int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ost
 }
 
 int runStats(const StatsCliOptions& o, std::ostream& out, std::ostream& log) {
-  struct Row {
-    std::string name, kind;
-    ResidualStats res;
-  };
-  std::vector<Row> rows;
+  std::vector<ResidualRow> rows;
   std::vector<EventStats> events;
   std::vector<std::string> rec_names;
   std::vector<double> starts;  // t of each event's first sample [s]
@@ -316,40 +311,11 @@ int runStats(const StatsCliOptions& o, std::ostream& out, std::ostream& log) {
   std::ostringstream md;
   md << "# Recording statistics\n\n";
   md << rows.size() << " recordings from `" << o.recordings.string() << "`"
-     << (o.split ? " (split " + *o.split + ")" : "") << ", " << events.size() << " classified contact events"
+     << (o.split ? " (split " + std::string(toString(*o.split)) + ")" : "") << ", " << events.size() << " classified contact events"
      << (o.merge_gap > 0 ? " (runs of one event id less than " + std::to_string(o.merge_gap) + " samples apart merged)"
                          : "")
      << ".\n\n";
-  md << "## Free-air residuals (RMS over contact-free samples)\n\n"
-        "Contact-free: every sample of a `free_air` recording; elsewhere samples with event 0 and no contact "
-        "label. tau_ext in Nm, force in N, moment in Nm.\n\n";
-  md << "| recording | kind | samples |";
-  for (int j = 1; j <= 7; ++j) md << " tau" << j << " |";
-  for (const char* d : {"fx", "fy", "fz", "mx", "my", "mz"}) md << ' ' << d << " |";
-  md << "\n|---|---|---:|";
-  for (int k = 0; k < 13; ++k) md << "---:|";
-  md << '\n';
-  auto resRow = [&](const std::string& name, const std::string& kind, const ResidualStats& r) {
-    md << "| " << name << " | " << kind << " | " << r.samples << " |";
-    for (double v : r.tau_rms) md << ' ' << num(v, 3) << " |";
-    for (double v : r.wrench_rms) md << ' ' << num(v, 3) << " |";
-    md << '\n';
-  };
-  std::vector<ResidualStats> free_air, contact_free;
-  for (const auto& r : rows) {
-    resRow(r.name, r.kind, r.res);
-    (r.kind == "free_air" ? free_air : contact_free).push_back(r.res);
-  }
-  if (!free_air.empty()) resRow("**pooled: free_air recordings**", "free_air", poolResiduals(free_air));
-  if (!contact_free.empty()) resRow("**pooled: contact-free samples of the others**", "—", poolResiduals(contact_free));
-  if (!free_air.empty()) {
-    const auto p = poolResiduals(free_air);
-    md << "\nBias (mean) of the pooled free-air residual: tau";
-    for (double v : p.tau_mean) md << ' ' << num(v, 3);
-    md << " Nm; wrench (N, Nm)";
-    for (double v : p.wrench_mean) md << ' ' << num(v, 3);
-    md << ".\n";
-  }
+  appendResidualTables(md, rows);
 
   auto dist = [](const Distribution& d, double scale, int precision) {
     if (d.count == 0) return std::string("—");

@@ -8,6 +8,7 @@
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <span>
 #include <sstream>
 
 #include "cep/core/changepoints.hpp"
@@ -128,14 +129,111 @@ int runChangepoints(const ChangepointsOptions& o, std::ostream& out, std::ostrea
   return 0;
 }
 
+namespace {
+
+/// What `cep detect` found: events, per-sample flags and (DBM) the distance and its terms.
+struct Detection {
+  std::vector<ContactEvent> events;
+  std::vector<bool> flags;
+  std::vector<double> distance;
+  std::vector<std::array<double, kDistanceDimCount>> terms;  // --terms: per dimension
+};
+
+Detection detectTbm(const DetectOptions& o, const Recording& rec, const std::optional<ModelArtifact>& artifact,
+                    const std::vector<Recording>& free_air, std::ostream& log) {
+  std::optional<ThresholdDetector> tbm;
+  if (artifact && artifact->tbm) {
+    tbm = artifact->tbm;
+  } else if (!free_air.empty()) {
+    tbm = ThresholdDetector::fit(free_air, o.k);
+  } else {
+    throw InvalidArgument("detect --method tbm needs --model with a threshold detector or --free-air recordings");
+  }
+  Detection d;
+  d.flags = tbm->flags(rec);
+  d.events = eventsFromFlags(d.flags, o.merge_gap);
+  log << "cep detect: TBM, k = " << tbm->k() << ", " << d.events.size() << " event(s)\n";
+  return d;
+}
+
+Detection detectDbm(const DetectOptions& o, const Recording& rec, const std::optional<ModelArtifact>& artifact,
+                    const std::vector<Recording>& free_air, const std::optional<Recording>& reference,
+                    std::ostream& log) {
+  if (!reference) throw InvalidArgument("detect --method dbm needs --reference (the task's free-air run)");
+  std::optional<DistanceDetector> dbm;
+  if (artifact && artifact->dbm) {
+    dbm = artifact->dbm;
+  } else {
+    std::vector<Recording> scale_runs = free_air;
+    if (scale_runs.empty()) scale_runs.push_back(*reference);
+    dbm.emplace(rec.channels, DistanceDetector::fitScales(scale_runs, rec.channels), 0.0);
+  }
+  Detection d;
+  d.distance = dbm->distances(rec, *reference);
+  if (o.terms) d.terms = dbm->termSeries(rec, *reference);
+  if (o.contacts) {
+    // Offline labelling (thesis §2.2.2): K = 2 * contacts changepoints enclose the events.
+    const ChangepointResult cps = findChangepoints(d.distance, 2 * *o.contacts);
+    d.events = DistanceDetector::eventsFromChangepoints(cps.changepoints);
+    const std::vector<std::vector<double>> ds{d.distance};
+    const std::vector<std::vector<std::size_t>> cs{cps.changepoints};
+    const double threshold = cps.changepoints.empty() ? 0.0 : DistanceDetector::thresholdFromChangepoints(ds, cs);
+    d.flags.assign(rec.frames.size(), false);
+    for (const auto& e : d.events) {
+      for (std::size_t i = e.begin; i < e.end; ++i) d.flags[i] = true;
+    }
+    log << "cep detect: DBM offline labelling, " << cps.changepoints.size() << " changepoints"
+        << (cps.exact ? " (exact)" : "") << ", online threshold from them " << threshold << '\n';
+    return d;
+  }
+  if (!(dbm->threshold() > 0.0)) {
+    throw InvalidArgument("detect --method dbm without a model needs --contacts (offline labelling)");
+  }
+  d.flags.resize(d.distance.size());
+  for (std::size_t i = 0; i < d.distance.size(); ++i) d.flags[i] = d.distance[i] > dbm->threshold();
+  d.events = eventsFromFlags(d.flags, o.merge_gap);
+  log << "cep detect: DBM, threshold " << dbm->threshold() << ", " << d.events.size() << " event(s)\n";
+  return d;
+}
+
+/// --flags-out: t,flag[,distance[,d_<dimension>...]] per sample.
+void writeFlags(const std::filesystem::path& path, const Recording& rec, const Detection& d) {
+  std::ofstream f = openOut(path);
+  std::string line = d.distance.empty() ? "t,flag" : "t,flag,distance";
+  if (!d.terms.empty()) {
+    for (std::string_view name : kDistanceDimNames) {
+      line += ",d_";
+      line += name;
+    }
+  }
+  f << line << '\n';
+  for (std::size_t i = 0; i < rec.frames.size(); ++i) {
+    line.clear();
+    appendShortest(line, rec.frames[i].t);
+    line += d.flags[i] ? ",1" : ",0";
+    if (!d.distance.empty()) {
+      line += ',';
+      appendShortest(line, d.distance[i]);
+    }
+    for (double v : d.terms.empty() ? std::span<const double>() : std::span<const double>(d.terms[i])) {
+      line += ',';
+      appendShortest(line, v);
+    }
+    f << line << '\n';
+  }
+  if (!f) throw Error("cannot write " + path.string());
+}
+
+}  // namespace
+
 int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
-  const Recording rec = cep::io::readRecordingFile(o.recording);
+  const Recording rec = io::readRecordingFile(o.recording);
   std::optional<ModelArtifact> artifact;
-  if (o.model) artifact = cep::io::loadArtifactFile(*o.model);
+  if (o.model) artifact = io::loadArtifactFile(*o.model);
   std::vector<Recording> free_air;
-  for (const auto& p : o.free_air) free_air.push_back(cep::io::readRecordingFile(p));
+  for (const auto& p : o.free_air) free_air.push_back(io::readRecordingFile(p));
   std::optional<Recording> reference;
-  if (o.reference) reference = cep::io::readRecordingFile(*o.reference);
+  if (o.reference) reference = io::readRecordingFile(*o.reference);
 
   std::string method = o.method;
   if (method == "auto") {
@@ -145,90 +243,14 @@ int runDetect(const DetectOptions& o, std::ostream& out, std::ostream& log) {
       method = reference ? "dbm" : "tbm";
     }
   }
-
-  std::vector<ContactEvent> events;
-  std::vector<bool> flags;
-  std::vector<double> distance;
-  std::vector<std::array<double, kDistanceDimCount>> terms;  // --terms: per dimension
-  if (method == "tbm" && o.terms)
+  if (method == "tbm" && o.terms) {
     throw InvalidArgument("detect --terms needs the DBM (--method dbm): TBM has no distance");
+  }
   if (o.terms && !o.flags_out) throw InvalidArgument("detect --terms needs --flags-out (the CSV the terms go into)");
-  if (method == "tbm") {
-    std::optional<ThresholdDetector> tbm;
-    if (artifact && artifact->tbm) {
-      tbm = artifact->tbm;
-    } else if (!free_air.empty()) {
-      tbm = ThresholdDetector::fit(free_air, o.k);
-    } else {
-      throw InvalidArgument("detect --method tbm needs --model with a threshold detector or --free-air recordings");
-    }
-    flags = tbm->flags(rec);
-    events = eventsFromFlags(flags, o.merge_gap);
-    log << "cep detect: TBM, k = " << tbm->k() << ", " << events.size() << " event(s)\n";
-  } else {
-    if (!reference) throw InvalidArgument("detect --method dbm needs --reference (the task's free-air run)");
-    std::optional<DistanceDetector> dbm;
-    if (artifact && artifact->dbm) {
-      dbm = artifact->dbm;
-    } else {
-      std::vector<Recording> scale_runs = free_air;
-      if (scale_runs.empty()) scale_runs.push_back(*reference);
-      const ChannelSet channels = rec.channels;
-      dbm.emplace(channels, DistanceDetector::fitScales(scale_runs, channels), 0.0);
-    }
-    distance = dbm->distances(rec, *reference);
-    if (o.terms) terms = dbm->termSeries(rec, *reference);
-    if (o.contacts) {
-      // Offline labelling (thesis §2.2.2): K = 2 * contacts changepoints enclose the events.
-      const ChangepointResult cps = findChangepoints(distance, 2 * *o.contacts);
-      events = DistanceDetector::eventsFromChangepoints(cps.changepoints);
-      const std::vector<std::vector<double>> ds{distance};
-      const std::vector<std::vector<std::size_t>> cs{cps.changepoints};
-      const double threshold = cps.changepoints.empty() ? 0.0 : DistanceDetector::thresholdFromChangepoints(ds, cs);
-      flags.assign(rec.frames.size(), false);
-      for (const auto& e : events) {
-        for (std::size_t i = e.begin; i < e.end; ++i) flags[i] = true;
-      }
-      log << "cep detect: DBM offline labelling, " << cps.changepoints.size() << " changepoints"
-          << (cps.exact ? " (exact)" : "") << ", online threshold from them " << threshold << '\n';
-    } else {
-      if (!(dbm->threshold() > 0.0)) {
-        throw InvalidArgument("detect --method dbm without a model needs --contacts (offline labelling)");
-      }
-      flags.resize(distance.size());
-      for (std::size_t i = 0; i < distance.size(); ++i) flags[i] = distance[i] > dbm->threshold();
-      events = eventsFromFlags(flags, o.merge_gap);
-      log << "cep detect: DBM, threshold " << dbm->threshold() << ", " << events.size() << " event(s)\n";
-    }
-  }
-  writeEvents(out, rec, events);
-  if (o.flags_out) {
-    std::ofstream f = openOut(*o.flags_out);
-    std::string line = distance.empty() ? "t,flag" : "t,flag,distance";
-    if (!terms.empty()) {
-      for (std::string_view name : kDistanceDimNames) {
-        line += ",d_";
-        line += name;
-      }
-    }
-    f << line << '\n';
-    for (std::size_t i = 0; i < rec.frames.size(); ++i) {
-      line.clear();
-      appendShortest(line, rec.frames[i].t);
-      line += flags[i] ? ",1" : ",0";
-      if (!distance.empty()) {
-        line += ',';
-        appendShortest(line, distance[i]);
-      }
-      if (!terms.empty()) {
-        for (double v : terms[i]) {
-          line += ',';
-          appendShortest(line, v);
-        }
-      }
-      f << line << '\n';
-    }
-  }
+  const Detection d = method == "tbm" ? detectTbm(o, rec, artifact, free_air, log)
+                                      : detectDbm(o, rec, artifact, free_air, reference, log);
+  writeEvents(out, rec, d.events);
+  if (o.flags_out) writeFlags(*o.flags_out, rec, d);
   return 0;
 }
 

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "cep/core/recording_kind.hpp"
+
 namespace cep::cli {
 
 struct FeaturesOptions {
@@ -57,11 +59,11 @@ struct DemoOptions {
 int runDemo(const DemoOptions& o, std::ostream& out);
 
 struct SeparabilityCliOptions {
-  std::filesystem::path recordings;                 ///< folder: its manifest.json, else every *.csv
+  std::filesystem::path recordings;                 ///< folder of *.csv (io::listDatasetDirectory)
   std::vector<std::string> class_pairs = {"task_contact,control_contact"};  ///< "a,b" per comparison
   std::size_t top = 10;                             ///< rules listed per comparison
   std::size_t merge_gap = 0;                        ///< [samples] bridge same-id event gaps shorter than this
-  std::optional<std::string> split;                 ///< only recordings of this split (manifest or metadata `split`)
+  std::optional<Split> split;                       ///< only recordings of this split (manifest or metadata `split`)
   std::optional<std::filesystem::path> out;         ///< also write the report as markdown here
   /// Also summarise the planned-motion features against each recording's reference run (its
   /// metadata `reference`, a file of the folder)
@@ -73,8 +75,8 @@ struct SeparabilityCliOptions {
 int runSeparability(const SeparabilityCliOptions& o, std::ostream& out, std::ostream& log);
 
 struct StatsCliOptions {
-  std::filesystem::path recordings;                 ///< folder: its manifest.json, else every *.csv
-  std::optional<std::string> split;                 ///< only recordings of this split
+  std::filesystem::path recordings;                 ///< folder of *.csv (io::listDatasetDirectory)
+  std::optional<Split> split;                       ///< only recordings of this split (manifest or metadata `split`)
   std::size_t merge_gap = 0;                        ///< [samples] bridge same-id event gaps shorter than this
   std::optional<std::filesystem::path> out;         ///< also write the tables as markdown here
 };

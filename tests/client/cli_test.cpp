@@ -278,6 +278,33 @@ TEST_F(CliTest, StatsListsResidualsPerRecording) {
   EXPECT_EQ(cep("stats --recordings " + empty.string()).exit_code, 2);
 }
 
+TEST_F(CliTest, ReportsReadEveryCsvAndTakeSplitsFromTheManifestElseTheMetadata) {
+  const fs::path data = dir_ / "mixed";
+  fs::create_directories(data);
+  for (const char* name : {"free_air_1.csv", "free_air_2.csv", "control_contact.csv", "collision.csv"}) {
+    fs::copy_file(kSamples / name, data / name);
+  }
+  // The manifest names two files; the others are read too, their split from their metadata.
+  std::ofstream(data / "manifest.json")
+      << R"({"recordings": [{"file": "free_air_1.csv", "split": "train"}, {"file": "control_contact.csv", "split": "test"}]})";
+  const CliRun r = cep("stats --recordings " + data.string() + " --split test");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("control_contact.csv (control_contact)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("free_air_1.csv: skipped (split train)"), std::string::npos) << r.err;
+  const std::string collision_split = slurp(kSamples / "collision.csv").find("# split: test") != std::string::npos
+                                          ? "collision.csv (collision)"
+                                          : "collision.csv: skipped (split";
+  EXPECT_NE(r.err.find(collision_split), std::string::npos) << r.err;
+  // --split is train or test.
+  const CliRun bogus = cep("stats --recordings " + data.string() + " --split bogus");
+  EXPECT_NE(bogus.exit_code, 0);
+  EXPECT_NE(bogus.err.find("bogus"), std::string::npos) << bogus.err;
+  std::ofstream(data / "manifest.json") << R"({"recordings": [{"file": "gone.csv"}]})";
+  const CliRun gone = cep("stats --recordings " + data.string());
+  EXPECT_EQ(gone.exit_code, 2);
+  EXPECT_NE(gone.err.find("gone.csv does not exist"), std::string::npos) << gone.err;
+}
+
 TEST_F(CliTest, UnknownOptionIsAUsageError) {
   const CliRun r = cep("features --recording x.csv --bogus");
   EXPECT_NE(r.exit_code, 0);
