@@ -507,8 +507,8 @@ TEST_F(TrainerCliTest, EvaluateSelectsRecordingsBySplitNameAndTaskAndExplainsAnE
   const CliRun no_task = reg("evaluate 1 --split all --task painting");
   EXPECT_EQ(no_task.exit_code, 2);
   EXPECT_NE(no_task.err.find("tasks: task_0 task_1"), std::string::npos) << where(no_task);
-  // The event filter's time constant is --filter-time-constant; --filter no longer reads like
-  // a filter of recordings.
+  // The event filter's time constant is --filter-time-constant; no option named plain --filter
+  // reads like a filter of recordings.
   EXPECT_NE(reg("evaluate 1 --split all --filter 0").exit_code, 0);
   // The decision horizon is a parameter: the printed horizon and the JSON follow it.
   const fs::path figures = dir_ / "h.json";
