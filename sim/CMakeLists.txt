@@ -7,7 +7,13 @@ add_library(cep_sim STATIC
   src/sensing.cpp
   src/twin.cpp
   src/recording_plot.cpp
+  src/kinematics.cpp
   src/dataset.cpp
+  src/dataset_paper.cpp
+  src/dataset_paper_collisions.cpp
+  src/dataset_paper_tasks.cpp
+  src/dataset_painting.cpp
+  src/dataset_writer.cpp
 )
 add_library(cep::sim ALIAS cep_sim)
 # No fused multiply-add contraction in the twin: with -march=native the compiler would contract

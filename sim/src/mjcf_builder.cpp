@@ -11,33 +11,15 @@
 #include <sstream>
 
 #include "cep/core/error.hpp"
+#include "cep/sim/arm_geometry.hpp"
 
 namespace cep::sim {
 namespace {
 
-// Link geometry in each link's own frame (the joint sits at the frame origin, the link extends
-// along +z in the zero configuration, arm pointing up). Offsets of the next joint [m].
-struct LinkGeometry {
-  double next_z;  // position of the next body along z
-  double z0, z1;  // capsule segment
-  double radius;
-  const char* axis;
-};
-constexpr std::array<LinkGeometry, kJointCount> kLinks = {{
-    {0.31, 0.06, 0.25, 0.070, "0 0 1"},   // link1: base to joint 2 (0.31 m)
-    {0.20, 0.00, 0.20, 0.070, "0 1 0"},   // link2: first half of the upper arm
-    {0.20, 0.00, 0.18, 0.065, "0 0 1"},   // link3: second half (upper arm 0.40 m)
-    {0.20, 0.00, 0.20, 0.065, "0 1 0"},   // link4: first half of the forearm
-    {0.19, 0.00, 0.17, 0.060, "0 0 1"},   // link5: second half (forearm 0.39 m)
-    {0.00, -0.03, 0.03, 0.060, "0 1 0"},  // link6: wrist
-    {0.078, 0.00, 0.06, 0.045, "0 0 1"},  // link7: to the flange (0.078 m)
-}};
 constexpr Joints kArmature{0.20, 0.20, 0.10, 0.10, 0.05, 0.02, 0.02};  // reflected rotor inertia [kg m^2]
 constexpr Joints kJointDamping{0.5, 0.5, 0.3, 0.3, 0.1, 0.1, 0.05};    // modelled viscous damping [N m s/rad]
-constexpr double kGripperLength = 0.07;                                // flange to the gripper's tool mount [m]
 constexpr double kRollerSleeveMass = 0.05;                             // paint roller sleeve, turning on its axle [kg]
 constexpr double kRollerAxleDamping = 5e-4;                            // its bearing [N·m·s/rad]
-constexpr double kGripperRadius = 0.045;                               // [m]
 constexpr double kTissueReferenceMass = 4.0;  // effective robot mass at a dummy contact, for solref [kg]
 // The tissue's impedance (solimp) grows from 0.01 at the first touch to 0.95 at 8 mm of
 // penetration: the contact stiffens as it is compressed (Hunt-Crossley-like), so the damping
@@ -63,11 +45,11 @@ void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e, bool tu
   const ToolParams& tool = s.robot_params.tool;
   const double len = tool.length_m;
   if (tool.kind == ToolKind::kNone) {
-    o << "<site name=\"tool_tip\" pos=\"0 0 " << kGripperLength << "\" size=\"0.005\"/>\n";
+    o << "<site name=\"tool_tip\" pos=\"0 0 " << kGripperLengthM << "\" size=\"0.005\"/>\n";
     return;
   }
   requirePositive(tool.mass_kg, "tool mass");
-  if (!(len > kGripperLength + 0.03)) throw InvalidArgument("MJCF: tool length must exceed 0.10 m");
+  if (!(len > kGripperLengthM + 0.03)) throw InvalidArgument("MJCF: tool length must exceed 0.10 m");
   o << "<body name=\"tool\" pos=\"0 0 0\">\n";
   const Vec3& c = tool.com_m;
   const Vec3& dc = e.payload_com_offset_m;
@@ -75,10 +57,10 @@ void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e, bool tu
   const double sleeve =
       tool.kind == ToolKind::kRoller && turning_sleeve ? std::min(kRollerSleeveMass, 0.5 * tool.mass_kg) : 0.0;
   writeInertial(o, (tool.mass_kg - sleeve) * e.payload_mass_scale, c[0] + dc[0], c[1] + dc[1], c[2] + dc[2], 0.02,
-                len - kGripperLength);
+                len - kGripperLengthM);
   const char* cls = " contype=\"1\" conaffinity=\"2\" condim=\"4\"";
   if (tool.kind == ToolKind::kStylus) {
-    o << "<geom name=\"tool_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperLength << " 0 0 " << len - 0.012
+    o << "<geom name=\"tool_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperLengthM << " 0 0 " << len - 0.012
       << "\" size=\"0.008\" mass=\"0\"" << cls << "/>\n";
     o << "<geom name=\"tool_tip_geom\" type=\"sphere\" pos=\"0 0 " << len - 0.012 << "\" size=\"0.012\" mass=\"0\""
       << cls << "/>\n";
@@ -89,7 +71,7 @@ void writeTool(std::ostream& o, const Scenario& s, const ModelErrors& e, bool tu
     // along a stroke it rolls, as a paint roller does, instead of being dragged with sliding
     // friction; a dynamics model (turning_sleeve false) knows the tool as one rigid payload.
     const double r = 0.03;
-    o << "<geom name=\"tool_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperLength << " 0 0 " << len - r
+    o << "<geom name=\"tool_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperLengthM << " 0 0 " << len - r
       << "\" size=\"0.01\" mass=\"0\"" << cls << "/>\n";
     o << "<body name=\"tool_roller\" pos=\"0 0 " << len - r << "\">\n";
     if (turning_sleeve) {
@@ -177,29 +159,30 @@ std::string buildMjcf(const Scenario& s, const MjcfOptions& options) {
   o << "<geom name=\"base_geom\" type=\"cylinder\" pos=\"0 0 0.03\" size=\"0.09 0.03\" contype=\"0\" "
        "conaffinity=\"0\"/>\n";
   for (std::size_t i = 0; i < kJointCount; ++i) {
-    const LinkGeometry& g = kLinks[i];
+    const LinkGeometry& g = kArmLinks[i];
     const double mass = rp.link_mass_kg[i] * e.link_mass_scale[i];
     requirePositive(mass, "link mass");
-    const double z_parent = i == 0 ? 0.0 : kLinks[i - 1].next_z;
+    const double z_parent = i == 0 ? 0.0 : kArmLinks[i - 1].next_z_m;
     const int n = static_cast<int>(i) + 1;
     o << "<body name=\"link" << n << "\" pos=\"0 0 " << z_parent << "\">\n"
-      << "<joint name=\"j" << n << "\" type=\"hinge\" axis=\"" << g.axis << "\" limited=\"true\" range=\""
+      << "<joint name=\"j" << n << "\" type=\"hinge\" axis=\"" << (g.axis == JointAxis::kZ ? "0 0 1" : "0 1 0") << "\" limited=\"true\" range=\""
       << -kJointLimitRad[i] << ' ' << kJointLimitRad[i] << "\" armature=\"" << kArmature[i] << "\" damping=\""
       << kJointDamping[i] << "\"/>\n";
     const Vec3& dc = e.link_com_offset_m[i];
-    const double len = std::max(g.z1 - g.z0, 0.06);
-    writeInertial(o, mass, dc[0], dc[1], 0.5 * (g.z0 + g.z1) + dc[2], g.radius, len);
-    o << "<geom name=\"link" << n << "_geom\" type=\"capsule\" fromto=\"0 0 " << g.z0 << " 0 0 " << g.z1 << "\" size=\""
-      << g.radius << "\" mass=\"0\" contype=\"1\" conaffinity=\"2\" condim=\"4\"/>\n";
+    const double len = std::max(g.capsule_z1_m - g.capsule_z0_m, 0.06);
+    writeInertial(o, mass, dc[0], dc[1], 0.5 * (g.capsule_z0_m + g.capsule_z1_m) + dc[2], g.radius_m, len);
+    o << "<geom name=\"link" << n << "_geom\" type=\"capsule\" fromto=\"0 0 " << g.capsule_z0_m << " 0 0 " << g.capsule_z1_m
+      << "\" size=\"" << g.radius_m << "\" mass=\"0\" contype=\"1\" conaffinity=\"2\" condim=\"4\"/>\n";
   }
   // Gripper on the flange; the F/T sensor measures between link7 and the gripper.
   const Vec3& dc = e.payload_com_offset_m;
-  o << "<body name=\"gripper\" pos=\"0 0 " << kLinks[6].next_z << "\">\n";
-  writeInertial(o, rp.gripper_mass_kg * e.payload_mass_scale, dc[0], dc[1], 0.035 + dc[2], kGripperRadius,
-                kGripperLength);
+  o << "<body name=\"gripper\" pos=\"0 0 " << kArmLinks[kJointCount - 1].next_z_m << "\">\n";
+  writeInertial(o, rp.gripper_mass_kg * e.payload_mass_scale, dc[0], dc[1], 0.5 * kGripperLengthM + dc[2], kGripperRadiusM,
+                kGripperLengthM);
   o << "<site name=\"ft_site\" pos=\"0 0 0\" size=\"0.01\"/>\n"
-    << "<geom name=\"gripper_geom\" type=\"capsule\" fromto=\"0 0 0.015 0 0 " << kGripperLength - 0.015 << "\" size=\""
-    << kGripperRadius << "\" mass=\"0\" contype=\"1\" conaffinity=\"2\" condim=\"4\"/>\n";
+    << "<geom name=\"gripper_geom\" type=\"capsule\" fromto=\"0 0 " << kGripperCapsuleInsetM << " 0 0 "
+    << kGripperLengthM - kGripperCapsuleInsetM << "\" size=\""
+    << kGripperRadiusM << "\" mass=\"0\" contype=\"1\" conaffinity=\"2\" condim=\"4\"/>\n";
   writeTool(o, s, e, options.with_world);
   o << "</body>\n";
   for (std::size_t i = 0; i < kJointCount; ++i) o << "</body>\n";
