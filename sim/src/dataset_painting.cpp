@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cep/core/error.hpp"
+#include "cep/sim/arm_geometry.hpp"
 #include "cep/sim/trajectory.hpp"
 #include "dataset_plan.hpp"
 #include "vec_ops.hpp"
@@ -75,35 +76,107 @@ double wrapAngle(double a) {
   return a;
 }
 
+// The task's reference (DBM, thesis §2.2): the taught strokes, no human; and the same strokes
+// in free air (table lowered): free-air data for the threshold detector.
+void paintingReferences(std::uint64_t seed, const PaintingPath& taught, std::vector<Plan>& out) {
+  Plan r;
+  r.s = paintingBase("painting_reference", "task_contact", mix(seed + 1));
+  finish(r.s, taught.path);
+  r.contacts = {taught.stroke1, taught.stroke2};
+  r.s.description = "The painting task without human interaction: the reference of every trial.";
+  r.group = "reference";
+  r.ref_of = "painting";
+  out.push_back(r);
+  Plan f = r;
+  f.s.name = "painting_free_air";
+  f.s.kind = "free_air";
+  f.s.seed = mix(seed + 2);
+  f.s.model_seed = mix(seed + 1);  // the same session's robot model
+  f.s.table.center_m[2] = -0.08;
+  f.contacts.clear();
+  f.s.description = "The painting task in free air (table lowered).";
+  f.group = "free_air";
+  f.ref_of.clear();
+  out.push_back(f);
+}
+
+// A control contact of trial `trial`: pulling the roller down during a stroke, or lifting at the
+// gripper or the arm, or pushing, during the free-air move between the strokes.
+void paintingControl(Rng& rng, int trial, const PaintingPath& taught, Plan& p) {
+  Interaction i;
+  const int variant = trial % 4;
+  i.peak_n = rng.uniform(10.0, 30.0);
+  if (variant == 0) {
+    i.type = InteractionType::kPull;
+    i.body = "tool";
+    i.point_m = {0, 0, kRollerLen - 0.03};
+    i.direction = {0, 0, 1};
+    const Interval& c = trial % 8 == 0 ? taught.stroke1 : taught.stroke2;
+    i.start_s = c.first + 0.8;
+    i.duration_s = c.second - c.first - 1.5;
+  } else {
+    i.type = InteractionType::kPush;
+    i.body = variant == 1 ? "gripper" : (trial % 2 == 0 ? "link4" : "link3");
+    i.point_m = {0, 0, variant == 1 ? 0.035 : 0.1};
+    const double a = rng.uniform(-kPi, kPi);
+    i.direction = variant == 3 ? Vec3{std::cos(a), std::sin(a), 0.0} : Vec3{0.0, 0.0, 1.0};
+    i.start_s = taught.stroke1.second + rng.uniform(0.3, 0.5);
+    i.duration_s = std::min(rng.uniform(0.6, 1.8), taught.stroke2.first - 0.4 - i.start_s);
+    p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
+  }
+  i.start_s = std::round(i.start_s * 100) / 100;
+  i.duration_s = std::round(i.duration_s * 100) / 100;
+  i.rise_s = std::min(rng.uniform(0.1, 0.5), i.duration_s / 2);
+  p.s.interactions.push_back(i);
+  const char* what[] = {"pulling the roller down during a stroke", "lifting the robot at the gripper",
+                        "lifting the robot at the arm", "pushing the arm"};
+  p.s.description = std::string("Painting with a control contact: ") + what[variant] + ".";
+}
+
+// A collision of trial `trial`: during a stroke or in free air between the strokes.
+void paintingCollision(Rng& rng, int trial, const PaintingPath& taught, Plan& p) {
+  DummySpec& d = p.s.dummy;
+  d.enabled = true;
+  if (trial % 2 == 0) {
+    // During a stroke: the dummy's arm hangs onto the stroke path, its lowest point 5 mm above
+    // the table; the roller runs into it.
+    const double off = rng.uniform(-0.02, 0.02);  // across the stroke
+    const double x = rng.uniform(0.56, 0.60);
+    const double y = x * std::tan(strokeAzimuth(trial % 4 == 0 ? 1.0 : -1.0)) + off;
+    d.yaw_rad = wrapAngle(std::atan2(y, x) + kPi / 2);  // head away from the robot
+    d.pos_m = {x, y, 0.005 + 0.05 + 0.30};
+    d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
+    tissueOf(rng, 2, d);
+    p.s.description = "Painting with a collision: the dummy's arm hangs onto a stroke path.";
+    return;
+  }
+  // In free air: a dummy part beside the outermost point of the move between the strokes, 2-4 cm
+  // deeper than touching the gripper.
+  const Trajectory traj(p.s.trajectory);
+  const ArmPoints a = armPoints(traj.at(taught.via_t).q, kRollerLen);
+  const bool head = trial % 4 == 1;
+  const double rho = head ? 0.1 : 0.08;
+  const double pen = rng.uniform(0.02, 0.04);
+  const double phi = std::atan2(a.gripper[1], a.gripper[0]);
+  const Vec3 radial{std::cos(phi), std::sin(phi), 0.0};
+  const Vec3 c = add(a.gripper, scale(radial, rho + kGripperRadiusM - pen));
+  const double yaw = wrapAngle(head ? phi - kPi / 2 : phi + kPi / 2);
+  d.yaw_rad = yaw;
+  d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
+  tissueOf(rng, head ? 0 : 1, d);
+  d.pos_m = head ? Vec3{c[0] - 0.19 * std::sin(yaw), c[1] + 0.19 * std::cos(yaw), c[2] - 0.24} : c;
+  p.contacts.emplace_back(taught.via_t - 0.5, taught.via_t + 0.5);
+  p.s.description = std::string("Painting with a collision in free air: the gripper runs into the dummy's ") +
+                    (head ? "head" : "shoulder") + " between the strokes.";
+}
+
 }  // namespace
 
 void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
   Rng rng(mix(seed ^ 0x5A17));
   // The taught strokes, 6 mm into the table: the reference and every trial run them.
   const PaintingPath taught = paintingPath(0.006);
-  {
-    // The task's reference (DBM, thesis §2.2): the taught strokes, no human.
-    Plan r;
-    r.s = paintingBase("painting_reference", "task_contact", mix(seed + 1));
-    finish(r.s, taught.path);
-    r.contacts = {taught.stroke1, taught.stroke2};
-    r.s.description = "The painting task without human interaction: the reference of every trial.";
-    r.group = "reference";
-    r.ref_of = "painting";
-    out.push_back(r);
-    // The same strokes in free air (table lowered): free-air data for the threshold detector.
-    Plan f = r;
-    f.s.name = "painting_free_air";
-    f.s.kind = "free_air";
-    f.s.seed = mix(seed + 2);
-    f.s.model_seed = mix(seed + 1);  // the same session's robot model
-    f.s.table.center_m[2] = -0.08;
-    f.contacts.clear();
-    f.s.description = "The painting task in free air (table lowered).";
-    f.group = "free_air";
-    f.ref_of.clear();
-    out.push_back(f);
-  }
+  paintingReferences(seed, taught, out);
   for (int k = 0; k < 60; ++k) {
     const int type = k / 20;  // 0 task, 1 control, 2 collision
     const int trial = k % 20;
@@ -121,68 +194,9 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
     finish(p.s, taught.path);
     p.contacts = {taught.stroke1, taught.stroke2};
     if (type == 1) {
-      Interaction i;
-      const int variant = trial % 4;
-      i.peak_n = rng.uniform(10.0, 30.0);
-      if (variant == 0) {  // pulling the roller down during a stroke
-        i.type = InteractionType::kPull;
-        i.body = "tool";
-        i.point_m = {0, 0, kRollerLen - 0.03};
-        i.direction = {0, 0, 1};
-        const Interval& c = trial % 8 == 0 ? taught.stroke1 : taught.stroke2;
-        i.start_s = c.first + 0.8;
-        i.duration_s = c.second - c.first - 1.5;
-      } else {  // lifting at the gripper or the arm, or pushing, during the free-air move
-        i.type = InteractionType::kPush;
-        i.body = variant == 1 ? "gripper" : (trial % 2 == 0 ? "link4" : "link3");
-        i.point_m = {0, 0, variant == 1 ? 0.035 : 0.1};
-        const double a = rng.uniform(-kPi, kPi);
-        i.direction = variant == 3 ? Vec3{std::cos(a), std::sin(a), 0.0} : Vec3{0.0, 0.0, 1.0};
-        i.start_s = taught.stroke1.second + rng.uniform(0.3, 0.5);
-        i.duration_s = std::min(rng.uniform(0.6, 1.8), taught.stroke2.first - 0.4 - i.start_s);
-        p.contacts.emplace_back(i.start_s, i.start_s + i.duration_s);
-      }
-      i.start_s = std::round(i.start_s * 100) / 100;
-      i.duration_s = std::round(i.duration_s * 100) / 100;
-      i.rise_s = std::min(rng.uniform(0.1, 0.5), i.duration_s / 2);
-      p.s.interactions.push_back(i);
-      const char* what[] = {"pulling the roller down during a stroke", "lifting the robot at the gripper",
-                            "lifting the robot at the arm", "pushing the arm"};
-      p.s.description = std::string("Painting with a control contact: ") + what[variant] + ".";
+      paintingControl(rng, trial, taught, p);
     } else if (type == 2) {
-      DummySpec& d = p.s.dummy;
-      d.enabled = true;
-      if (trial % 2 == 0) {
-        // During a stroke: the dummy's arm hangs onto the stroke path, its lowest point 5 mm
-        // above the table; the roller runs into it.
-        const double off = rng.uniform(-0.02, 0.02);  // across the stroke
-        const double x = rng.uniform(0.56, 0.60);
-        const double y = x * std::tan(strokeAzimuth(trial % 4 == 0 ? 1.0 : -1.0)) + off;
-        d.yaw_rad = wrapAngle(std::atan2(y, x) + kPi / 2);  // head away from the robot
-        d.pos_m = {x, y, 0.005 + 0.05 + 0.30};
-        d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
-        tissueOf(rng, 2, d);
-        p.s.description = "Painting with a collision: the dummy's arm hangs onto a stroke path.";
-      } else {
-        // In free air: a dummy part beside the outermost point of the move between the strokes,
-        // 2-4 cm deeper than touching the gripper.
-        const Trajectory traj(p.s.trajectory);
-        const ArmPoints a = armPoints(traj.at(taught.via_t).q, kRollerLen);
-        const bool head = trial % 4 == 1;
-        const double rho = head ? 0.1 : 0.08;
-        const double pen = rng.uniform(0.02, 0.04);
-        const double phi = std::atan2(a.gripper[1], a.gripper[0]);
-        const Vec3 radial{std::cos(phi), std::sin(phi), 0.0};
-        const Vec3 c = add(a.gripper, scale(radial, rho + 0.045 - pen));
-        const double yaw = wrapAngle(head ? phi - kPi / 2 : phi + kPi / 2);
-        d.yaw_rad = yaw;
-        d.mount = trial % 3 == 0 ? DummyMount::kSpring : DummyMount::kFixed;
-        tissueOf(rng, head ? 0 : 1, d);
-        d.pos_m = head ? Vec3{c[0] - 0.19 * std::sin(yaw), c[1] + 0.19 * std::cos(yaw), c[2] - 0.24} : c;
-        p.contacts.emplace_back(taught.via_t - 0.5, taught.via_t + 0.5);
-        p.s.description = std::string("Painting with a collision in free air: the gripper runs into the dummy's ") +
-                          (head ? "head" : "shoulder") + " between the strokes.";
-      }
+      paintingCollision(rng, trial, taught, p);
     } else {
       p.s.description = "Painting: two roller strokes on the table (pure task contact).";
     }

@@ -40,17 +40,10 @@ void writeTextAtomic(const std::filesystem::path& path, const std::string& text)
   }
 }
 
-}  // namespace
-
-DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out, const DatasetOptions& options,
-                             std::ostream& progress) {
-  const std::vector<DatasetRecording> recs = datasetPlan(kind, options);
-  std::error_code ec;
-  std::filesystem::create_directories(out, ec);
-  if (ec) throw Error("dataset: cannot create " + out.string() + ": " + ec.message());
-  unsigned threads = options.threads != 0 ? options.threads : std::max(1U, std::thread::hardware_concurrency());
-  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(1, recs.size())));
-
+// Runs every planned recording on `threads` workers and writes its CSV; returns the number of
+// events each recorded. Rethrows the first failure as an Error.
+std::vector<int> runRecordings(const std::vector<DatasetRecording>& recs, const std::filesystem::path& out,
+                               unsigned threads, std::ostream& progress) {
   std::mutex progress_mutex;
   std::atomic<std::size_t> next{0}, done{0};
   std::atomic<bool> failed{false};
@@ -92,7 +85,13 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
       throw Error(std::string("dataset: ") + e.what());
     }
   }
+  return recorded;
+}
 
+// manifest.json: name, options, counts per kind and split, and one entry per recording.
+DatasetManifest writeManifest(DatasetKind kind, const std::vector<DatasetRecording>& recs,
+                              const std::vector<int>& recorded, const DatasetOptions& options,
+                              const std::filesystem::path& out) {
   DatasetManifest manifest;
   manifest.name = datasetName(kind);
   nlohmann::ordered_json j;
@@ -134,6 +133,20 @@ DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out,
   j["recordings"] = list;
   writeTextAtomic(out / "manifest.json", j.dump(2) + "\n");
   return manifest;
+}
+
+}  // namespace
+
+DatasetManifest buildDataset(DatasetKind kind, const std::filesystem::path& out, const DatasetOptions& options,
+                             std::ostream& progress) {
+  const std::vector<DatasetRecording> recs = datasetPlan(kind, options);
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) throw Error("dataset: cannot create " + out.string() + ": " + ec.message());
+  unsigned threads = options.threads != 0 ? options.threads : std::max(1U, std::thread::hardware_concurrency());
+  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(1, recs.size())));
+  const std::vector<int> recorded = runRecordings(recs, out, threads, progress);
+  return writeManifest(kind, recs, recorded, options, out);
 }
 
 }  // namespace cep::sim
