@@ -14,7 +14,7 @@
 namespace cep::sim {
 namespace planning {
 
-Scenario base(const std::string& name, const std::string& task, const std::string& kind, std::uint64_t seed) {
+Scenario base(const std::string& name, const std::string& task, RecordingKind kind, std::uint64_t seed) {
   Scenario s;
   s.name = name;
   s.task = task;
@@ -34,7 +34,7 @@ Plan referenceOf(const Plan& p, std::uint64_t seed) {
   Plan r;
   r.s = p.s;
   r.s.name = p.s.name + "_ref";
-  r.s.kind = "free_air";
+  r.s.kind = RecordingKind::kFreeAir;
   r.s.reference.clear();
   r.s.seed = seed;
   r.s.dummy.enabled = false;
@@ -55,7 +55,7 @@ Plan referenceOf(const Plan& p, std::uint64_t seed) {
 Plan taskReferenceOf(const Plan& p, std::uint64_t seed) {
   Plan r = referenceOf(p, seed);
   Rng rng(mix(seed ^ 0x7A5C'0F0EULL));
-  r.s.kind = "task_contact";
+  r.s.kind = RecordingKind::kTaskContact;
   r.s.table = p.s.table;
   r.s.table.center_m[2] += rng.uniform(-kTableRepeatM, kTableRepeatM);
   r.s.table.friction *= rng.uniform(0.95, 1.05);
@@ -170,8 +170,8 @@ std::size_t countEpisodes(std::vector<Interval> iv, double end) {
 
 // Splits by recording; a generated reference follows its recording.
 std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
-  std::map<std::string, std::size_t> seen;
-  std::map<std::string, std::string> split_of;
+  std::map<RecordingKind, std::size_t> seen;
+  std::map<std::string, Split> split_of;
   std::set<std::string> references;
   for (const Plan& p : plans)
     if (!p.s.reference.empty()) references.insert(p.s.reference);
@@ -181,16 +181,16 @@ std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
     r.scenario = p.s;
     r.group = p.group;
     r.contacts = countEpisodes(p.contacts, p.s.duration_s);
-    if (references.count(p.s.name) != 0) r.role = "reference";
+    if (references.count(p.s.name) != 0) r.scenario.role = kReferenceRole;
     if (p.ref_of.empty()) {
       // Counting per kind (continuing across its groups, e.g. press, slide, push) with the
       // pattern TSTS STST TSTS ...: every kind is split half/half (every block of 4 is 2/2), and
       // variants that cycle with period 2 or 4 (painting trials) land on both sides.
       const std::size_t n = seen[p.s.kind]++;
-      r.split = (n + n / 4) % 2 == 0 ? "train" : "test";
+      r.split = (n + n / 4) % 2 == 0 ? Split::kTrain : Split::kTest;
       split_of[p.s.name] = r.split;
     } else {
-      r.split = split_of.count(p.ref_of) != 0 ? split_of[p.ref_of] : "train";
+      r.split = split_of.count(p.ref_of) != 0 ? split_of[p.ref_of] : Split::kTrain;
     }
     out.push_back(std::move(r));
   }

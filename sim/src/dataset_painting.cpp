@@ -61,7 +61,7 @@ PaintingPath paintingPath(double depth) {
   return p;
 }
 
-Scenario paintingBase(const std::string& name, const std::string& kind, std::uint64_t seed) {
+Scenario paintingBase(const std::string& name, RecordingKind kind, std::uint64_t seed) {
   Scenario s = base(name, "painting", kind, seed);
   s.robot_params.tool.kind = ToolKind::kRoller;
   s.robot_params.tool.length_m = kRollerLen;
@@ -80,7 +80,7 @@ double wrapAngle(double a) {
 // in free air (table lowered): free-air data for the threshold detector.
 void paintingReferences(std::uint64_t seed, const PaintingPath& taught, std::vector<Plan>& out) {
   Plan r;
-  r.s = paintingBase("painting_reference", "task_contact", mix(seed + 1));
+  r.s = paintingBase("painting_reference", RecordingKind::kTaskContact, mix(seed + 1));
   finish(r.s, taught.path);
   r.contacts = {taught.stroke1, taught.stroke2};
   r.s.description = "The painting task without human interaction: the reference of every trial.";
@@ -89,7 +89,7 @@ void paintingReferences(std::uint64_t seed, const PaintingPath& taught, std::vec
   out.push_back(r);
   Plan f = r;
   f.s.name = "painting_free_air";
-  f.s.kind = "free_air";
+  f.s.kind = RecordingKind::kFreeAir;
   f.s.seed = mix(seed + 2);
   f.s.model_seed = mix(seed + 1);  // the same session's robot model
   f.s.table.center_m[2] = -0.08;
@@ -180,14 +180,15 @@ void paintingSet(std::uint64_t seed, std::vector<Plan>& out) {
   for (int k = 0; k < 60; ++k) {
     const int type = k / 20;  // 0 task, 1 control, 2 collision
     const int trial = k % 20;
-    const char* kinds[] = {"task_contact", "control_contact", "collision"};
+    const RecordingKind kinds[] = {RecordingKind::kTaskContact, RecordingKind::kControlContact,
+                                   RecordingKind::kCollision};
     const char* prefixes[] = {"paint_task_", "paint_control_", "paint_collision_"};
     const std::string name = prefixes[type] + std::string(trial < 9 ? "0" : "") + std::to_string(trial + 1);
     Plan p;
     p.s = paintingBase(name, kinds[type], mix(seed + 1000 + static_cast<std::uint64_t>(k)));
     p.s.model_seed = mix(seed + 1);  // one session: the reference's robot model
     p.s.reference = "painting_reference";
-    p.group = kinds[type];
+    p.group = std::string(toString(kinds[type]));
     // Every trial replays the taught strokes of the reference; the table is bolted where it was,
     // as for the paper set's task references.
     p.s.table.center_m[2] += rng.uniform(-kTableRepeatM, kTableRepeatM);

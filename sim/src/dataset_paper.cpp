@@ -170,7 +170,7 @@ void paperFreeAir(std::uint64_t seed, std::vector<Plan>& out) {
   const auto motions = freeMotions();
   for (std::size_t k = 0; k < motions.size(); ++k) {
     Plan p;
-    p.s = base(motions[k].first, motions[k].first, "free_air", mix(seed + 100 + k));
+    p.s = base(motions[k].first, motions[k].first, RecordingKind::kFreeAir, mix(seed + 100 + k));
     finish(p.s, motions[k].second);
     p.s.description = "Free-air motion " + motions[k].first + " (reference of its task).";
     p.group = "free_air";
@@ -299,7 +299,7 @@ Plan controlPlan(const Plan& ref, std::size_t k, std::uint64_t seed, ControlDraw
   p.s = ref.s;
   p.s.name = "control_" + std::string("0") + std::to_string(k + 1);
   p.s.task = p.s.name;
-  p.s.kind = "control_contact";
+  p.s.kind = RecordingKind::kControlContact;
   p.s.reference = p.s.name + "_ref";
   p.s.seed = mix(seed + 200 + k);
   p.group = "control_contact";

@@ -209,7 +209,7 @@ Plan collisionPlan(Rng& rng, std::uint64_t seed, std::size_t k) {
   const Joints q0 = m.at(-t.approach / m.g), qe = m.at(t.pen / m.g);
   const std::string name = "collision_" + std::string(k < 9 ? "0" : "") + std::to_string(k + 1);
   Plan p;
-  p.s = base(name, name + "_move", "collision", mix(seed ^ (0xC0 + k)));
+  p.s = base(name, name + "_move", RecordingKind::kCollision, mix(seed ^ (0xC0 + k)));
   p.group = "collision";
   Path path(q0);
   path.hold(0.8);

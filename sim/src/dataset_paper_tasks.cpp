@@ -28,7 +28,7 @@ double taskTilt(Rng& rng, double closest) {
 // sideways and down when it lands) and is held only briefly, as a quick stamping press.
 Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, bool varied = true) {
   Plan p;
-  p.s = base(name, name, "task_contact", seed);
+  p.s = base(name, name, RecordingKind::kTaskContact, seed);
   p.group = "task_contact/press";
   Path path(kHomeQ);
   // Tool tilts from their own generator: the other draws stay as they were.
@@ -85,7 +85,7 @@ Plan pressTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
 // varied: every other stroke lands while moving along the stroke and runs about three times faster.
 Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, bool varied = true) {
   Plan p;
-  p.s = base(name, name, "task_contact", seed);
+  p.s = base(name, name, RecordingKind::kTaskContact, seed);
   p.group = "task_contact/slide";
   Path path(kHomeQ);
   Rng tilts(mix(seed ^ 0x7117'0002ULL));  // tool tilts from their own generator
@@ -143,7 +143,7 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
 
 Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
   Plan p;
-  p.s = base(name, name, "task_contact", seed);
+  p.s = base(name, name, RecordingKind::kTaskContact, seed);
   p.group = "task_contact/push";
   Path path(kHomeQ);
   Rng tilts(mix(seed ^ 0x7117'0003ULL));  // tool tilts from their own generator
@@ -207,7 +207,7 @@ void paperTasks(Rng& rng, std::uint64_t seed, std::vector<Plan>& out) {
   for (int k = 0; k < 2; ++k) {
     Plan p = k == 0 ? pressTask(rng, "mixed_01", mix(seed + 330), 3, false)
                     : slideTask(rng, "mixed_02", mix(seed + 331), 3, false);
-    p.s.kind = "mixed";
+    p.s.kind = RecordingKind::kMixed;
     p.group = "mixed";
     // During the second contact: a downward or sideways hand force on the tool or gripper, from
     // 1.3 s into the contact's interval until the lift, so that the contact begins as the task's

@@ -82,7 +82,7 @@ struct Plan {
 };
 
 /// A scenario with its name, task, kind and seed set, everything else at the defaults.
-Scenario base(const std::string& name, const std::string& task, const std::string& kind, std::uint64_t seed);
+Scenario base(const std::string& name, const std::string& task, RecordingKind kind, std::uint64_t seed);
 
 /// Sets the trajectory of `p` and a duration `tail` seconds past its end (rounded up to 0.1 s).
 void finish(Scenario& s, const Path& p, double tail = 0.6);

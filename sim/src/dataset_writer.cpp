@@ -56,8 +56,7 @@ std::vector<int> runRecordings(const std::vector<DatasetRecording>& recs, const 
       try {
         const auto t0 = std::chrono::steady_clock::now();
         const Scenario& s = recs[i].scenario;
-        Recording rec = runScenario(s);
-        if (!recs[i].role.empty()) rec.setMeta("role", recs[i].role);
+        const Recording rec = runScenario(s);
         writeRecordingCsv(rec, out / (s.name + ".csv"));
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         recorded[i] = std::stoi(rec.meta("contacts").value_or("0"));
@@ -104,21 +103,26 @@ DatasetManifest writeManifest(DatasetKind kind, const std::vector<DatasetRecordi
   std::size_t matching = 0;
   for (std::size_t i = 0; i < recs.size(); ++i) {
     const DatasetRecording& r = recs[i];
-    DatasetEntry e{r.scenario.name + ".csv", r.scenario.kind, r.scenario.task, r.split,
-                   r.scenario.reference,     r.contacts,      r.scenario.seed, r.role};
+    const DatasetEntry e{r.scenario.name + ".csv", r.scenario.kind, r.scenario.task, r.split,
+                         r.scenario.reference,     r.contacts,      r.scenario.seed, r.scenario.role};
     manifest.recordings.push_back(e);
+    const std::string kind_name(toString(e.kind)), split(toString(e.split));
     // References with task contacts are counted apart: they are not contact recordings of their own.
-    nlohmann::ordered_json& c = counts[r.role == "reference" && e.kind != "free_air" ? "task_reference" : e.kind];
-    if (c.is_null()) c = {{"recordings", 0}, {"contacts", 0}, {"train", 0}, {"test", 0}};
+    const bool task_reference = e.role == kReferenceRole && e.kind != RecordingKind::kFreeAir;
+    nlohmann::ordered_json& c = counts[task_reference ? "task_reference" : kind_name];
+    if (c.is_null()) {
+      c = {{"recordings", 0}, {"contacts", 0}, {std::string(toString(Split::kTrain)), 0},
+           {std::string(toString(Split::kTest)), 0}};
+    }
     c["recordings"] = c["recordings"].get<std::size_t>() + 1;
     c["contacts"] = c["contacts"].get<std::size_t>() + e.contacts;
-    c[e.split] = c[e.split].get<std::size_t>() + 1;
+    c[split] = c[split].get<std::size_t>() + 1;
     if (static_cast<std::size_t>(recorded[i]) == r.contacts) ++matching;
     list.push_back({{"file", e.file},
-                    {"kind", e.kind},
+                    {"kind", kind_name},
                     {"task", e.task},
                     {"group", r.group},
-                    {"split", e.split},
+                    {"split", split},
                     {"reference", e.reference},
                     {"role", e.role},
                     {"contacts", e.contacts},

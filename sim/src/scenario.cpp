@@ -1,18 +1,19 @@
 #include "cep/sim/scenario.hpp"
 
 #include <algorithm>
-#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <fstream>
 #include <initializer_list>
 #include <numbers>
+#include <optional>
 #include <set>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "cep/core/error.hpp"
+#include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/sim/trajectory.hpp"
 
@@ -25,8 +26,6 @@ using nlohmann::ordered_json;
 constexpr std::array<std::string_view, 3> kToolKindNames{"none", "stylus", "roller"};
 constexpr std::array<std::string_view, 2> kMountNames{"fixed", "spring"};
 constexpr std::array<std::string_view, 4> kInteractionTypeNames{"push", "pull", "tap", "guide"};
-constexpr std::array<std::string_view, 5> kKindNames{"free_air", "task_contact", "control_contact", "collision",
-                                                     "mixed"};
 
 constexpr double kMaxDurationS = 600.0;
 constexpr double kDeg = std::numbers::pi / 180.0;
@@ -65,6 +64,13 @@ std::string joinNames(const std::array<std::string_view, N>& names) {
     out += names[i];
   }
   return out;
+}
+
+// "free_air, task_contact, control_contact, collision or mixed" (SPEC §3).
+std::string kindNames() {
+  std::array<std::string_view, kAllRecordingKinds.size()> names{};
+  for (std::size_t i = 0; i < names.size(); ++i) names[i] = toString(kAllRecordingKinds[i]);
+  return joinNames(names);
 }
 
 // Throws the one kind of error this file raises: "<source>: <JSON pointer>: <message>".
@@ -210,6 +216,18 @@ class Reader {
     fail(p, "must be one of " + joinNames(names) + ", got '" + value + "'");
   }
 
+  // The recording kind by its SPEC §3 name.
+  void readKind(const json& obj, std::string_view key, const std::string& path, RecordingKind& out) const {
+    const json* j = member(obj, key);
+    if (j == nullptr) return;
+    const std::string p = child(path, key);
+    if (!j->is_string()) fail(p, "must be one of " + kindNames() + ", got " + typeName(*j));
+    const std::string value = j->get<std::string>();
+    const std::optional<RecordingKind> kind = parseRecordingKind(value);
+    if (!kind) fail(p, "must be one of " + kindNames() + ", got '" + quoteExcerpt(value) + "'");
+    out = *kind;
+  }
+
   template <typename T, typename F>
   void readList(const json& obj, std::string_view key, const std::string& path, std::vector<T>& out,
                 F&& readItem) const {
@@ -247,13 +265,14 @@ Scenario fromJson(const json& root, const Reader& r) {
   Scenario s;
   r.expectObject(root, "");
   r.checkKeys(root, "",
-              {"name", "robot", "task", "kind", "reference", "description", "seed", "model_seed", "duration_s", "robot_params",
-               "controller", "sensing", "trajectory", "table", "boxes", "dummy", "interactions"});
+              {"name", "robot", "task", "kind", "reference", "role", "description", "seed", "model_seed", "duration_s",
+               "robot_params", "controller", "sensing", "trajectory", "table", "boxes", "dummy", "interactions"});
   r.read(root, "name", "", s.name);
   r.read(root, "robot", "", s.robot);
   r.read(root, "task", "", s.task);
-  r.read(root, "kind", "", s.kind);
+  r.readKind(root, "kind", "", s.kind);
   r.read(root, "reference", "", s.reference);
+  r.read(root, "role", "", s.role);
   r.read(root, "description", "", s.description);
   r.read(root, "seed", "", s.seed);
   r.read(root, "model_seed", "", s.model_seed);
@@ -479,11 +498,13 @@ class Validator {
     }
   }
 
-  void checkIdentifier(const std::string& path, const std::string& v, const char* why) const {
-    const bool ok = !v.empty() && v.size() <= 128 && std::all_of(v.begin(), v.end(), [](unsigned char c) {
-      return std::isalnum(c) != 0 || c == '_' || c == '-' || c == '.';
-    });
-    if (!ok) fail(path, std::string("must be 1 to 128 characters of A-Z a-z 0-9 _ - . (") + why + "), got '" + v + "'");
+  // The one name rule of cep::nameProblem, reported at the JSON path.
+  void checkName(const std::string& path, const std::string& v, const char* why) const {
+    const std::string problem = nameProblem(v);
+    if (problem.empty()) return;
+    fail(path, "must be 1 to " + std::to_string(kMaxNameLength) +
+                   " characters of A-Z a-z 0-9 _ - . and not start with '.' or '-' (" + why + "), got '" +
+                   quoteExcerpt(v) + "': " + problem);
   }
 
  private:
@@ -579,13 +600,16 @@ void validateInteraction(const Scenario& s, const Interaction& in, const std::st
 
 void validateScenario(const Scenario& s, const std::string& source) {
   const Validator v(source);
-  v.checkIdentifier("/name", s.name, "it names files");
+  v.checkName("/name", s.name, "it names files");
   v.checkText("/robot", s.robot, false);
   v.checkText("/task", s.task, false);
-  if (std::find(kKindNames.begin(), kKindNames.end(), s.kind) == kKindNames.end()) {
-    v.fail("/kind", "must be one of " + joinNames(kKindNames) + ", got '" + s.kind + "'");
-  }
+  if (toString(s.kind) == "unknown") v.fail("/kind", "must be one of " + kindNames());
   v.checkText("/reference", s.reference, true);
+  if (!s.role.empty() && s.role != kReferenceRole) {
+    v.fail("/role", "must be \"" + std::string(kReferenceRole) +
+                        "\" (the run its task's executions are compared with) or empty, got '" + quoteExcerpt(s.role) +
+                        "'");
+  }
   v.checkText("/description", s.description, true);
   v.check("/duration_s", s.duration_s, leftOpen(0.0, kMaxDurationS, "s"));
 
@@ -643,7 +667,7 @@ void validateScenario(const Scenario& s, const std::string& source) {
   for (std::size_t i = 0; i < s.boxes.size(); ++i) {
     const BoxSpec& b = s.boxes[i];
     const std::string p = child("/boxes", i);
-    v.checkIdentifier(child(p, "name"), b.name, "it names the body in the model");
+    v.checkName(child(p, "name"), b.name, "it names the body in the model");
     if (!box_names.insert(b.name).second) v.fail(child(p, "name"), "duplicate box name '" + b.name + "'");
     v.check(child(p, "pos_m"), b.pos_m, closed(-2.0, 2.0, "m"));
     v.check(child(p, "half_size_m"), b.half_size_m, leftOpen(0.0, 0.5, "m"));
@@ -701,8 +725,9 @@ std::string toJson(const Scenario& s) {
   j["name"] = s.name;
   j["robot"] = s.robot;
   j["task"] = s.task;
-  j["kind"] = s.kind;
+  j["kind"] = std::string(toString(s.kind));
   j["reference"] = s.reference;
+  j["role"] = s.role;
   j["description"] = s.description;
   j["seed"] = s.seed;
   j["model_seed"] = s.model_seed;

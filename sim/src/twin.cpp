@@ -448,7 +448,7 @@ Recording runScenario(const Scenario& scenario) {
   bridgeEventGaps(rec);
   rec.setMeta("robot", scenario.robot);
   rec.setMeta("task", scenario.task);
-  rec.setMeta("kind", scenario.kind);
+  rec.setMeta("kind", std::string(toString(scenario.kind)));
   rec.setMeta("sample_rate_hz", toShortest(twin.sampleRateHz()));
   rec.setMeta("contacts", std::to_string(contacts));
   // Events in which a person touches the robot (a control contact or a collision): the events a
@@ -465,6 +465,7 @@ Recording runScenario(const Scenario& scenario) {
   rec.setMeta("seed", std::to_string(scenario.seed));
   rec.setMeta("duration_s", toShortest(scenario.duration_s));
   rec.setMeta("scenario", scenario.name);
+  if (!scenario.role.empty()) rec.setMeta("role", scenario.role);
   return rec;
 }
 

@@ -35,11 +35,11 @@ std::map<std::string, KindCount> countByKind(const std::vector<DatasetRecording>
   std::map<std::string, KindCount> c;
   for (const DatasetRecording& r : plan) {
     // A reference with the task's contacts is the task's nominal run, not a contact recording.
-    const bool task_reference = r.role == "reference" && r.scenario.kind != "free_air";
-    KindCount& k = c[task_reference ? "task_reference" : r.scenario.kind];
+    const bool task_reference = r.scenario.role == kReferenceRole && r.scenario.kind != RecordingKind::kFreeAir;
+    KindCount& k = c[task_reference ? "task_reference" : std::string(toString(r.scenario.kind))];
     ++k.recordings;
     k.contacts += r.contacts;
-    (r.split == "train" ? k.train : k.test) += 1;
+    (r.split == Split::kTrain ? k.train : k.test) += 1;
   }
   return c;
 }
@@ -115,7 +115,7 @@ TEST(DatasetPlan, PaintingHasTwentyTrialsPerContactTypeAndOneReference) {
   for (const DatasetRecording& r : plan) {
     EXPECT_EQ(r.scenario.task, "painting");
     EXPECT_EQ(r.scenario.robot_params.tool.kind, ToolKind::kRoller);
-    if (r.scenario.kind != "free_air" && r.role.empty()) {
+    if (r.scenario.kind != RecordingKind::kFreeAir && r.scenario.role.empty()) {
       EXPECT_EQ(r.scenario.reference, "painting_reference");
       EXPECT_GE(r.contacts, 2U) << r.scenario.name;  // two strokes at least
     }
@@ -158,11 +158,11 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
     for (const DatasetRecording& r : plan) by_name[r.scenario.name] = &r;
     std::size_t task_references = 0;
     for (const DatasetRecording& r : plan) {
-      if (r.scenario.kind == "free_air" || !r.role.empty()) {
+      if (r.scenario.kind == RecordingKind::kFreeAir || !r.scenario.role.empty()) {
         EXPECT_TRUE(r.scenario.interactions.empty()) << r.scenario.name;
         EXPECT_FALSE(r.scenario.dummy.enabled) << r.scenario.name;
         EXPECT_TRUE(r.scenario.reference.empty()) << r.scenario.name;
-        if (r.scenario.kind == "free_air") {
+        if (r.scenario.kind == RecordingKind::kFreeAir) {
           EXPECT_TRUE(r.scenario.boxes.empty()) << r.scenario.name;
         }
         continue;
@@ -170,19 +170,19 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
       ASSERT_TRUE(by_name.count(r.scenario.reference) != 0) << r.scenario.name << " -> " << r.scenario.reference;
       const DatasetRecording& ref_rec = *by_name[r.scenario.reference];
       const Scenario& ref = ref_rec.scenario;
-      EXPECT_EQ(ref_rec.role, "reference");
+      EXPECT_EQ(ref_rec.scenario.role, kReferenceRole);
       EXPECT_NE(ref.seed, r.scenario.seed);
       EXPECT_NE(r.scenario.model_seed, 0U) << r.scenario.name;
       EXPECT_EQ(ref.model_seed, r.scenario.model_seed) << r.scenario.name;
       // Every painting trial paints (its strokes are task contacts), so its reference is the task's.
       const bool task =
-          kind == DatasetKind::kPainting || r.scenario.kind == "task_contact" || r.scenario.kind == "mixed";
+          kind == DatasetKind::kPainting || r.scenario.kind == RecordingKind::kTaskContact || r.scenario.kind == RecordingKind::kMixed;
       if (!task) {
-        EXPECT_EQ(ref.kind, "free_air") << r.scenario.name;
+        EXPECT_EQ(ref.kind, RecordingKind::kFreeAir) << r.scenario.name;
         EXPECT_LT(ref.table.center_m[2], -0.05) << r.scenario.name;  // lowered out of reach
       } else {
         ++task_references;
-        EXPECT_EQ(ref.kind, "task_contact") << r.scenario.name;
+        EXPECT_EQ(ref.kind, RecordingKind::kTaskContact) << r.scenario.name;
         EXPECT_GE(ref_rec.contacts, 2U) << r.scenario.name;
         EXPECT_NEAR(ref.table.center_m[2], r.scenario.table.center_m[2], 0.0002 + 1e-12) << r.scenario.name;
         EXPECT_NEAR(ref.table.friction, r.scenario.table.friction, 0.05 * r.scenario.table.friction + 1e-12);
@@ -222,7 +222,7 @@ TEST(DatasetPlan, TaskToolsAreTiltedInTheirPlaneAndTheElbowSwungBothWays) {
   double lowest_tilt = 0.0, highest_tilt = 0.0, lowest_swing = 0.0, highest_swing = 0.0;
   std::size_t checked = 0;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, {})) {
-    if (r.group.rfind("task_contact/", 0) != 0 || r.role == "reference") continue;
+    if (r.group.rfind("task_contact/", 0) != 0 || r.scenario.role == kReferenceRole) continue;
     for (const Waypoint& w : r.scenario.trajectory) {
       if (w.q_rad == kHomeQ) continue;
       EXPECT_LE(w.q_rad[3], 2.0 + 1e-9) << r.scenario.name << " t = " << w.t_s;
@@ -293,7 +293,7 @@ void runGroup(const std::string& group, std::initializer_list<std::uint64_t> see
     DatasetOptions o;
     o.seed = seed;
     for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
-      if (r.group == group && r.role != "reference") f(seed, r, runScenario(r.scenario));
+      if (r.group == group && r.scenario.role != kReferenceRole) f(seed, r, runScenario(r.scenario));
     }
   }
 }
@@ -422,10 +422,10 @@ TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
     std::map<std::string, std::set<std::string>> sides;
     std::map<std::string, int> balance;  // train - test among non-reference recordings, per kind
     for (const DatasetRecording& r : plan) {
-      ASSERT_TRUE(r.split == "train" || r.split == "test") << r.split;
+      ASSERT_TRUE(r.split == Split::kTrain || r.split == Split::kTest) << toString(r.split);
       if (r.group == "reference") continue;
-      sides[r.group].insert(r.split);
-      balance[r.scenario.kind] += r.split == "train" ? 1 : -1;
+      sides[r.group].insert(std::string(toString(r.split)));
+      balance[std::string(toString(r.scenario.kind))] += r.split == Split::kTrain ? 1 : -1;
     }
     for (const auto& [group, s] : sides) {
       if (group == "free_air" && kind == DatasetKind::kPainting) continue;  // a single reference
@@ -436,10 +436,10 @@ TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   // Painting: every control variant (trial % 4) and both collision places (trial % 2) on both sides.
   std::map<std::string, std::set<std::string>> variant;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPainting, {})) {
-    if (r.scenario.kind == "free_air" || !r.role.empty()) continue;
+    if (r.scenario.kind == RecordingKind::kFreeAir || !r.scenario.role.empty()) continue;
     const int trial = std::stoi(r.scenario.name.substr(r.scenario.name.size() - 2)) - 1;
-    const int v = r.scenario.kind == "control_contact" ? trial % 4 : trial % 2;
-    variant[r.scenario.kind + std::to_string(v)].insert(r.split);
+    const int v = r.scenario.kind == RecordingKind::kControlContact ? trial % 4 : trial % 2;
+    variant[std::string(toString(r.scenario.kind)) + std::to_string(v)].insert(std::string(toString(r.split)));
   }
   for (const auto& [v, s] : variant) EXPECT_EQ(s.size(), 2U) << v;
 }
@@ -504,32 +504,32 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
   EXPECT_EQ(m.name, "paper");
   const auto plan = datasetPlan(DatasetKind::kPaper, o);
   ASSERT_EQ(m.recordings.size(), plan.size());
-  std::set<std::string> kinds;
+  std::set<RecordingKind> kinds;
   for (const DatasetEntry& e : m.recordings) {
     const Recording rec = readRecordingCsv(dir / e.file);
     ASSERT_FALSE(rec.events.empty()) << e.file;
     const int events = *std::max_element(rec.events.begin(), rec.events.end());
     EXPECT_EQ(static_cast<std::size_t>(events), e.contacts) << e.file;
-    EXPECT_EQ(rec.meta("kind").value_or(""), e.kind);
+    EXPECT_EQ(rec.meta("kind").value_or(""), toString(e.kind));
     EXPECT_EQ(rec.meta("task").value_or(""), e.task);
     EXPECT_EQ(rec.meta("reference").value_or(""), e.reference);
     EXPECT_EQ(rec.meta("seed").value_or(""), std::to_string(e.seed));
     EXPECT_EQ(rec.meta("role").value_or(""), e.role);
     // Human interactions: every event of a control or collision recording, none of a task's own.
     const std::string interactions = rec.meta("interactions").value_or("?");
-    if (e.kind == "control_contact" || e.kind == "collision") {
+    if (e.kind == RecordingKind::kControlContact || e.kind == RecordingKind::kCollision) {
       EXPECT_EQ(interactions, std::to_string(events)) << e.file;
     }
-    if (e.kind == "task_contact" || e.kind == "free_air") {
+    if (e.kind == RecordingKind::kTaskContact || e.kind == RecordingKind::kFreeAir) {
       EXPECT_EQ(interactions, "0") << e.file;
     }
-    if (e.kind == "mixed") {
+    if (e.kind == RecordingKind::kMixed) {
       EXPECT_EQ(interactions, "2") << e.file;  // a hand during a task contact, a push in free air
     }
-    if (e.kind == "free_air") {
+    if (e.kind == RecordingKind::kFreeAir) {
       EXPECT_EQ(events, 0);
     }
-    if (e.kind == "free_air" && e.file.find("_ref.csv") == std::string::npos) {
+    if (e.kind == RecordingKind::kFreeAir && e.file.find("_ref.csv") == std::string::npos) {
       // A free-air motion (not a reference with the table lowered): the tool tip stays above the table.
       EXPECT_EQ(events, 0);
       for (const Frame& f : rec.frames) ASSERT_GT(f.p[2], 0.02) << e.file << " t = " << f.t;
@@ -543,7 +543,7 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
   ASSERT_EQ(j["recordings"].size(), m.recordings.size());
   for (std::size_t i = 0; i < m.recordings.size(); ++i) {
     EXPECT_EQ(j["recordings"][i]["file"], m.recordings[i].file);
-    EXPECT_EQ(j["recordings"][i]["split"], m.recordings[i].split);
+    EXPECT_EQ(j["recordings"][i]["split"], std::string(toString(m.recordings[i].split)));
     EXPECT_EQ(j["recordings"][i]["contacts"], m.recordings[i].contacts);
   }
   std::size_t files = 0;

@@ -58,7 +58,7 @@ std::string readFile(const std::filesystem::path& p) {
 Scenario richScenario() {
   Scenario s;
   s.name = "rich";
-  s.kind = "mixed";
+  s.kind = RecordingKind::kMixed;
   s.reference = "free_air";
   s.description = "test scenario";
   s.seed = 42;
@@ -130,7 +130,7 @@ TEST(ScenarioJson, ToJsonIsDeterministicAndCanonical) {
   EXPECT_EQ(toJson(parseScenario(a)), a);  // canonical: a fixed point
   // Every field is written, in declaration order.
   const json j = json::parse(a);
-  EXPECT_EQ(j.size(), 17u);
+  EXPECT_EQ(j.size(), 18u);
   EXPECT_EQ(j["sensing"].size(), 16u);
   EXPECT_EQ(j["dummy"].size(), 8u);
   EXPECT_EQ(j["interactions"][0].size(), 9u);
@@ -140,6 +140,28 @@ TEST(ScenarioJson, ToJsonIsDeterministicAndCanonical) {
   EXPECT_EQ(j["interactions"][1]["type"], "tap");
   EXPECT_EQ(j["dummy"]["mount"], "spring");
   EXPECT_EQ(j["robot_params"]["tool"]["kind"], "stylus");
+}
+
+TEST(ScenarioJson, RoleIsEmptyByDefaultAndRoundTripsAsReference) {
+  EXPECT_EQ(parseScenario("{}").role, "");
+  const Scenario ref = parseScenario(R"({"name": "press_ref", "kind": "task_contact", "role": "reference"})");
+  EXPECT_EQ(ref.role, kReferenceRole);
+  EXPECT_EQ(ref.kind, RecordingKind::kTaskContact);
+  const json j = json::parse(toJson(ref));
+  EXPECT_EQ(j["role"], "reference");
+  EXPECT_EQ(j["kind"], "task_contact");
+  EXPECT_EQ(parseScenario(toJson(ref)), ref);
+}
+
+TEST(ScenarioValidate, RefusesAKindOutsideTheEnumAndARoleOtherThanReference) {
+  Scenario s;
+  s.kind = static_cast<RecordingKind>(9);
+  EXPECT_NE(invalidArgumentMessage([&] { validateScenario(s, "gen"); }).find("gen: /kind: must be one of free_air"),
+            std::string::npos);
+  s = Scenario{};
+  s.role = "Reference";
+  EXPECT_NE(invalidArgumentMessage([&] { validateScenario(s, "gen"); }).find("gen: /role: must be \"reference\""),
+            std::string::npos);
 }
 
 TEST(ScenarioJson, NormalisesInteractionDirectionOnLoad) {
@@ -174,15 +196,15 @@ TEST(ScenarioFiles, ExamplesHaveTheirKindsInteractionsAndWorld) {
   const Scenario push = loadScenario(scenarioDir() / "control_push.json");
   const Scenario head = loadScenario(scenarioDir() / "collision_head.json");
   const Scenario press = loadScenario(scenarioDir() / "task_press.json");
-  EXPECT_EQ(free_air.kind, "free_air");
+  EXPECT_EQ(free_air.kind, RecordingKind::kFreeAir);
   EXPECT_TRUE(free_air.interactions.empty());
-  EXPECT_EQ(push.kind, "control_contact");
+  EXPECT_EQ(push.kind, RecordingKind::kControlContact);
   EXPECT_EQ(push.reference, "free_air");
   EXPECT_EQ(push.trajectory, free_air.trajectory);  // paired with its reference
   EXPECT_EQ(push.interactions.size(), 4u);
-  EXPECT_EQ(head.kind, "collision");
+  EXPECT_EQ(head.kind, RecordingKind::kCollision);
   EXPECT_TRUE(head.dummy.enabled);
-  EXPECT_EQ(press.kind, "task_contact");
+  EXPECT_EQ(press.kind, RecordingKind::kTaskContact);
   EXPECT_EQ(press.robot_params.tool.kind, ToolKind::kStylus);
 }
 
@@ -268,6 +290,9 @@ std::vector<BadCase> badCases() {
       {"SeedNegative", set("/seed", -1), "/seed: must be an integer", "got -1"},
       {"SeedFractional", set("/seed", 1.5), "/seed: must be an integer", "got 1.5"},
       {"KindUnknown", set("/kind", "contact"), "/kind: must be one of free_air, task_contact", "got 'contact'"},
+      {"KindNotAString", set("/kind", 3), "/kind: must be one of free_air, task_contact", "collision or mixed, got a number"},
+      {"RoleUnknown", set("/role", "ref"), "/role: must be \"reference\"", "or empty, got 'ref'"},
+      {"RoleNotAString", set("/role", true), "/role: must be a string", "a boolean"},
       {"ToolKindUnknown", set("/robot_params/tool/kind", "brush"),
        "/robot_params/tool/kind: must be one of none, stylus or roller", "'brush'"},
       {"MountUnknown", set("/dummy/mount", "hinge"), "/dummy/mount: must be one of fixed or spring", ""},
@@ -306,6 +331,11 @@ std::vector<BadCase> badCases() {
       {"DuplicateBoxName", set("/boxes/1/name", "a"), "/boxes/1/name: duplicate box name 'a'", ""},
       {"BoxNameWithSpace", set("/boxes/0/name", "my box"), "/boxes/0/name: must be 1 to 128 characters", ""},
       {"NameWithSlash", set("/name", "a/b"), "/name: must be 1 to 128 characters", "names files"},
+      {"NameStartingWithDot", set("/name", ".hidden"), "/name: must be 1 to 128 characters", "starts with '.'"},
+      {"NameStartingWithDash", set("/name", "-rf"), "/name: must be 1 to 128 characters", "starts with '-'"},
+      {"NameTooLong", set("/name", std::string(129, 'a')), "/name: must be 1 to 128 characters", "(got 129)"},
+      {"NameWithNewlineIsQuotedEscaped", set("/name", "a\nb"), "/name: must be 1 to 128", "got 'a\\nb'"},
+      {"BoxNameStartingWithDot", set("/boxes/0/name", ".a"), "/boxes/0/name: must be 1 to 128", "starts with '.'"},
       {"TaskWithNewline", set("/task", "a\nb"), "/task: must not contain control characters", ""},
       {"ToolTooShortForGripper", set("/robot_params/tool/length_m", 0.05),
        "/robot_params/tool/length_m: must be in (0.1, 0.5] m", ""},

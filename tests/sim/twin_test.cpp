@@ -197,7 +197,7 @@ TEST(TwinHandPush, BaseLinkFeelsOnlyTheTangentialForceThroughJoint1) {
 TEST(TwinClosedLoop, CollisionWithDummyIsSensedAndStopHaltsTheArm) {
   // Joint 1 sweeps the gripper through the dummy's shoulder.
   Scenario s;
-  s.kind = "collision";
+  s.kind = RecordingKind::kCollision;
   s.duration_s = 2.0;
   s.trajectory = {{0.0, kHomeQ}, {2.0, kHomeQ}};
   s.trajectory[1].q_rad[0] = 0.8;
@@ -331,7 +331,7 @@ TEST(TwinClosedLoop, CompliantCommandLowersTheFeltStiffness) {
 
 TEST(TwinGroundTruth, TablePressIsTaskContact) {
   Scenario s;
-  s.kind = "task_contact";
+  s.kind = RecordingKind::kTaskContact;
   s.duration_s = 2.0;
   s.trajectory = {{0.0, kHomeQ}, {1.0, kHomeQ}, {2.0, kHomeQ}};
   s.trajectory[1].q_rad[1] += 0.08;  // tilts forward: the stylus goes down onto the table
@@ -356,7 +356,7 @@ TEST(TwinGroundTruth, TablePressIsTaskContact) {
 
 TEST(TwinGroundTruth, ControlContactDuringTaskContactIsLabelledControlInTheSameEvent) {
   Scenario s;
-  s.kind = "mixed";
+  s.kind = RecordingKind::kMixed;
   s.duration_s = 2.4;
   s.trajectory = {{0.0, kHomeQ}, {1.0, kHomeQ}, {2.4, kHomeQ}};
   s.trajectory[1].q_rad[1] += 0.08;

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The twin's datasets (issue 3 item 9): the thesis' paper collection (SPEC §8) and the unseen
+/// The twin's datasets: the thesis' paper collection (SPEC §8) and the unseen
 /// painting experiment, generated deterministically from a seed, run in parallel and written as
 /// recording CSVs plus a manifest.json with the train/test split.
 
@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "cep/core/recording_kind.hpp"
 #include "cep/sim/scenario.hpp"
 
 namespace cep::sim {
@@ -32,13 +33,13 @@ struct DatasetOptions {
 /// One recording of a dataset as the manifest lists it.
 struct DatasetEntry {
   std::string file;       ///< CSV file name relative to the dataset directory
-  std::string kind;       ///< free_air | task_contact | control_contact | collision | mixed
+  RecordingKind kind = RecordingKind::kFreeAir;  ///< metadata `kind` of the recording
   std::string task;       ///< the task (motion) the recording performs
-  std::string split;      ///< train | test
+  Split split = Split::kUnassigned;  ///< kTrain or kTest
   std::string reference;  ///< name of its reference recording ("" for free-air runs and references)
   std::size_t contacts;   ///< intended number of contact events
   std::uint64_t seed;     ///< the scenario's seed
-  std::string role;       ///< "reference" for a run other recordings name as their reference, else ""
+  std::string role;       ///< kReferenceRole for a run other recordings name as their reference, else ""
 };
 
 /// What buildDataset wrote.
@@ -48,12 +49,12 @@ struct DatasetManifest {
 };
 
 /// A planned recording: its scenario, split, group and intended number of contact events.
+/// A run that other recordings name as their reference has scenario.role = kReferenceRole.
 struct DatasetRecording {
   Scenario scenario;     ///< validated scenario (validateScenario passes)
   std::string group;     ///< motion type used for the split, e.g. "collision", "task_contact/press"
-  std::string split;     ///< train | test (half/half within every group)
-  std::size_t contacts;  ///< intended contact events (planned contact episodes, merged when they overlap)
-  std::string role;      ///< "reference" if another recording names this one as its reference, else ""
+  Split split = Split::kUnassigned;  ///< kTrain or kTest (half/half within every group)
+  std::size_t contacts = 0;  ///< intended contact events (planned contact episodes, merged when they overlap)
 };
 
 /// Name of a dataset kind: "paper" or "painting".

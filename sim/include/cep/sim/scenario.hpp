@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "cep/core/frame.hpp"
+#include "cep/core/recording_kind.hpp"
 
 namespace cep::sim {
 
@@ -46,7 +47,7 @@ struct ToolParams {
   bool operator==(const ToolParams&) const = default;
 };
 
-/// The arm (KUKA LWR-IV+-like; DH geometry is fixed in the MJCF builder).
+/// The arm (KUKA LWR-IV+-like; its geometry is fixed: cep/sim/arm_geometry.hpp).
 struct RobotParams {
   Joints link_mass_kg{2.7, 2.7, 2.7, 2.7, 1.7, 1.6, 0.3};  ///< true link masses [kg]
   double gripper_mass_kg = 1.2;                            ///< [kg]
@@ -160,11 +161,14 @@ struct Interaction {
 
 /// A complete scenario. JSON: the top-level object; docs/scenarios.md lists every field.
 struct Scenario {
-  std::string name = "scenario";    ///< recording name, [A-Za-z0-9_.-]+ (used in file names)
+  std::string name = "scenario";    ///< recording name (cep::requireValidName's rule; used in file names)
   std::string robot = "lwr4-twin";  ///< robot metadata of the recording
   std::string task = "task";        ///< task metadata; runs of the same task share a reference
-  std::string kind = "free_air";    ///< free_air|task_contact|control_contact|collision|mixed (metadata)
-  std::string reference;            ///< free-air reference run of the task (metadata), may be empty
+  RecordingKind kind = RecordingKind::kFreeAir;  ///< metadata `kind` (SPEC §3); JSON: its SPEC §3 name
+  std::string reference;            ///< name of the task's reference run (metadata), may be empty
+  /// Metadata `role`: cep::kReferenceRole ("reference") marks this run as the one its task's
+  /// executions are compared with (DBM); "" (the default) for any other run.
+  std::string role;
   std::string description;          ///< free text for the reader of the file, may be empty
   std::uint64_t seed = 1;           ///< seeds every random draw of the run (noise, drift)
   /// Seeds the estimator's model errors (the robot's identification: link masses and COMs, the

@@ -77,7 +77,8 @@ class Twin final : public RobotInterface {
 
 /// Runs a whole scenario open loop (no reactions) and returns its recording: every channel,
 /// label/event/contact_force columns, metadata robot, task, kind, sample_rate_hz, contacts
-/// (number of events), reference (if set), seed, duration_s, scenario. Throws as Twin.
+/// (number of events), interactions (events a person takes part in), reference (if set), seed,
+/// duration_s, scenario, and role (if the scenario sets it). Throws as Twin.
 Recording runScenario(const Scenario& scenario);
 
 /// Gives the samples of a short contact gap inside one event (0 between two runs of the same
