@@ -5,6 +5,7 @@ add_library(cep_sim STATIC
   src/mjcf_builder.cpp
   src/controller.cpp
   src/sensing.cpp
+  src/arm_contacts.cpp
   src/twin.cpp
   src/recording_plot.cpp
   src/kinematics.cpp

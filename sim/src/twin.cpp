@@ -12,14 +12,14 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/number_format.hpp"
+#include "cep/sim/arm_geometry.hpp"
 #include "cep/sim/mjcf_builder.hpp"
 #include "cep/sim/sensing.hpp"
 #include "cep/sim/trajectory.hpp"
+#include "arm_contacts.hpp"
 
 namespace cep::sim {
 namespace {
-
-enum class GeomOwner : std::uint8_t { kOther, kRobot, kTask, kDummy };
 
 struct ModelDeleter {
   void operator()(mjModel* m) const noexcept { mj_deleteModel(m); }
@@ -91,6 +91,22 @@ struct Twin::Impl {
         rng(scenario.seed),
         tau_filter(scenario.sensing.tau_filter_hz, 1.0 / scenario.controller.physics_rate_hz),
         ft_filter(scenario.sensing.ft_filter_hz, 1.0 / scenario.controller.physics_rate_hz) {
+    setRates();
+    const ModelErrors errors = drawModelErrors();
+    compileModels(errors);
+    findModelIds();
+    identifyPayload(errors);
+    ft_bias = s.sensing.ft_force_bias_n;
+    const JointState start = trajectory.at(0.0);
+    const mjModel* m = plant_model.get();
+    for (std::size_t i = 0; i < kJointCount; ++i) plant->qpos[i] = start.q[i];
+    mj_forward(m, plant.get());
+    // A dummy inside the arm at the start would push it apart with kilonewtons from the first
+    // frame: a placing mistake, not a collision.
+    refuseDummyOverlap(m, plant.get(), geom_owner);
+  }
+
+  void setRates() {
     const double rate = s.controller.physics_rate_hz;
     const double srate = s.sensing.sample_rate_hz;
     if (!(rate > 0.0) || !(srate > 0.0) || !std::isfinite(rate) || !std::isfinite(srate)) {
@@ -106,30 +122,39 @@ struct Twin::Impl {
     dt = 1.0 / rate;
     sample_dt = dt * steps_per_sample;
     frame_total = std::lround(s.duration_s / sample_dt);
+  }
 
-    // The controller's and estimator's own model: per-seed mass errors, COM offsets, and the
-    // imperfectly identified payload (gripper + tool), which the wrist sensor compensation shares.
-    // With a model_seed they come from their own generator; without, from the run's (as before).
-    MjcfOptions est_options;
-    est_options.with_world = false;
+  // The controller's and estimator's own model: per-seed mass errors, COM offsets, and the
+  // imperfectly identified payload (gripper + tool), which the wrist sensor compensation shares.
+  // With a model_seed they come from their own generator; without, from the run's generator,
+  // before any other draw of the run.
+  ModelErrors drawModelErrors() {
+    ModelErrors e;
     std::mt19937_64 model_rng(s.model_seed);
     std::mt19937_64& mrng = s.model_seed != 0 ? model_rng : rng;
     for (std::size_t i = 0; i < kJointCount; ++i) {
-      est_options.errors.link_mass_scale[i] = 1.0 + randomSign(mrng) * s.sensing.model_mass_error;
+      e.link_mass_scale[i] = 1.0 + randomSign(mrng) * s.sensing.model_mass_error;
       const Vec3 dir = unitRandom(mrng);
-      for (int k = 0; k < 3; ++k) est_options.errors.link_com_offset_m[i][k] = dir[k] * s.sensing.model_com_error_m;
+      for (int k = 0; k < 3; ++k) e.link_com_offset_m[i][k] = dir[k] * s.sensing.model_com_error_m;
     }
-    const double payload_scale = 1.0 + randomSign(mrng) * s.sensing.tool_mass_error;
+    e.payload_mass_scale = 1.0 + randomSign(mrng) * s.sensing.tool_mass_error;
     const Vec3 payload_dir = unitRandom(mrng);
-    est_options.errors.payload_mass_scale = payload_scale;
-    for (int k = 0; k < 3; ++k)
-      est_options.errors.payload_com_offset_m[k] = payload_dir[k] * s.sensing.tool_com_error_m;
+    for (int k = 0; k < 3; ++k) e.payload_com_offset_m[k] = payload_dir[k] * s.sensing.tool_com_error_m;
+    return e;
+  }
 
+  void compileModels(const ModelErrors& errors) {
+    MjcfOptions est_options;
+    est_options.with_world = false;
+    est_options.errors = errors;
     plant_model.reset(compileMjcf(buildMjcf(s)));
     est_model.reset(compileMjcf(buildMjcf(s, est_options)));
     plant.reset(mj_makeData(plant_model.get()));
     est.reset(mj_makeData(est_model.get()));
     if (!plant || !est) throw ModelError("MuJoCo could not allocate its data");
+  }
+
+  void findModelIds() {
     const mjModel* m = plant_model.get();
     for (std::size_t i = 0; i < kJointCount; ++i) {
       const int j = requireId(m, mjOBJ_JOINT, "j" + std::to_string(i + 1));
@@ -141,20 +166,8 @@ struct Twin::Impl {
     tip_site = requireId(m, mjOBJ_SITE, "tool_tip");
     ft_force_adr = m->sensor_adr[requireId(m, mjOBJ_SENSOR, "ft_force")];
     ft_torque_adr = m->sensor_adr[requireId(m, mjOBJ_SENSOR, "ft_torque")];
-
     // Who owns each geom: the arm (link1..7, gripper, tool and its roller), the task world, the dummy.
-    geom_owner.assign(static_cast<std::size_t>(m->ngeom), GeomOwner::kOther);
-    for (int g = 0; g < m->ngeom; ++g) {
-      const char* name = mj_id2name(m, mjOBJ_BODY, m->geom_bodyid[g]);
-      const std::string body = name != nullptr ? name : "";
-      if (body.rfind("link", 0) == 0 || body == "gripper" || body.rfind("tool", 0) == 0) {
-        geom_owner[static_cast<std::size_t>(g)] = GeomOwner::kRobot;
-      } else if (body == "table" || body.rfind("box_", 0) == 0) {
-        geom_owner[static_cast<std::size_t>(g)] = GeomOwner::kTask;
-      } else if (body.rfind("dummy", 0) == 0) {
-        geom_owner[static_cast<std::size_t>(g)] = GeomOwner::kDummy;
-      }
-    }
+    geom_owner = geomOwners(m);
     for (std::size_t k = 0; k < s.interactions.size(); ++k) {
       const int b = mj_name2id(m, mjOBJ_BODY, s.interactions[k].body.c_str());
       if (b < 0) {
@@ -163,32 +176,25 @@ struct Twin::Impl {
       }
       interaction_body.push_back(b);
     }
+  }
 
-    // Identified payload as the wrist sensor's compensation knows it (sensor frame = gripper frame).
+  // Identified payload as the wrist sensor's compensation knows it (sensor frame = gripper frame).
+  void identifyPayload(const ModelErrors& e) {
     const double mg = s.robot_params.gripper_mass_kg;
     const bool has_tool = s.robot_params.tool.kind != ToolKind::kNone;
     const double mt = has_tool ? s.robot_params.tool.mass_kg : 0.0;
-    const Vec3 cg{0.0, 0.0, 0.035};
-    for (int k = 0; k < 3; ++k) {
-      payload_com_id[k] =
-          (mg * cg[k] + mt * s.robot_params.tool.com_m[k]) / (mg + mt) + payload_dir[k] * s.sensing.tool_com_error_m;
+    const Vec3 cg{0.0, 0.0, 0.5 * kGripperLengthM};
+    for (std::size_t k = 0; k < 3; ++k) {
+      payload_com_id[k] = (mg * cg[k] + mt * s.robot_params.tool.com_m[k]) / (mg + mt) + e.payload_com_offset_m[k];
     }
-    payload_mass_id = (mg + mt) * payload_scale;
-    ft_bias = s.sensing.ft_force_bias_n;
-
-    const JointState start = trajectory.at(0.0);
-    for (std::size_t i = 0; i < kJointCount; ++i) plant->qpos[i] = start.q[i];
-    mj_forward(m, plant.get());
+    payload_mass_id = (mg + mt) * e.payload_mass_scale;
   }
 
   // One control and physics cycle.
   void physicsStep() {
-    const mjModel* m = plant_model.get();
     mjData* d = plant.get();
-    const mjModel* em = est_model.get();
     mjData* ed = est.get();
-    mj_step1(m, d);
-
+    mj_step1(plant_model.get(), d);
     Joints q{}, qd{};
     for (std::size_t i = 0; i < kJointCount; ++i) {
       q[i] = d->qpos[i];
@@ -196,9 +202,26 @@ struct Twin::Impl {
       ed->qpos[i] = q[i];
       ed->qvel[i] = qd[i];
     }
-    mj_fwdPosition(em, ed);
-    mj_fwdVelocity(em, ed);
+    mj_fwdPosition(est_model.get(), ed);
+    mj_fwdVelocity(est_model.get(), ed);
+    const Joints tau = controlTorque(q, qd);
+    // Unmodelled joint friction acts in the plant only.
+    const SensingParams& sp = s.sensing;
+    for (std::size_t i = 0; i < kJointCount; ++i) {
+      d->ctrl[i] = tau[i];
+      d->qfrc_applied[i] = -(sp.friction_coulomb_nm[i] * std::tanh(qd[i] / 0.01) + sp.friction_viscous_nms[i] * qd[i]);
+    }
+    applyHandForces();
+    mj_step2(plant_model.get(), d);
+    estimateTauExt(tau, qd);
+    measureWrench();
+    collectContacts();
+  }
 
+  // The joint impedance controller's torque from the estimator's model at state (q, qd).
+  Joints controlTorque(const Joints& q, const Joints& qd) {
+    const mjModel* em = est_model.get();
+    mjData* ed = est.get();
     const JointState js = trajectory.at(governor.trajectoryTime());
     const JointTarget target = governor.step({js.q, js.qd, js.qdd}, q, qd, dt);
     Joints ff{}, mdiag{}, stiffness{};
@@ -212,15 +235,13 @@ struct Twin::Impl {
     const double zeta = governor.mode() == MotionMode::kTracking ? s.controller.damping_ratio
                                                                  : std::max(1.0, s.controller.damping_ratio);
     const Joints damping = impedanceDamping(stiffness, zeta, mdiag);
-    const Joints tau = impedanceTorque(stiffness, damping, target.q, target.qd, q, qd, ff, kTorqueLimitNm);
+    return impedanceTorque(stiffness, damping, target.q, target.qd, q, qd, ff, kTorqueLimitNm);
+  }
 
-    // Unmodelled joint friction acts in the plant only.
-    const SensingParams& sp = s.sensing;
-    for (std::size_t i = 0; i < kJointCount; ++i) {
-      d->ctrl[i] = tau[i];
-      d->qfrc_applied[i] = -(sp.friction_coulomb_nm[i] * std::tanh(qd[i] / 0.01) + sp.friction_viscous_nms[i] * qd[i]);
-    }
-    // Hand forces at points of robot bodies, as force + torque at the body's COM.
+  // Hand forces at points of robot bodies, as force + torque at the body's COM.
+  void applyHandForces() {
+    const mjModel* m = plant_model.get();
+    mjData* d = plant.get();
     mju_zero(d->xfrc_applied, 6 * m->nbody);
     hand_force_n = 0.0;
     for (std::size_t k = 0; k < s.interactions.size(); ++k) {
@@ -244,22 +265,29 @@ struct Twin::Impl {
       x[4] += r[2] * f[0] - r[0] * f[2];
       x[5] += r[0] * f[1] - r[1] * f[0];
     }
-    mj_step2(m, d);
+  }
 
-    // tau_ext the way a real controller estimates it: measured joint torque minus the model's
-    // dynamics, tau_ext = M~ qdd + c~ + g~ - passive~ - tau_m, qdd from the encoder velocities.
+  // tau_ext the way a real controller estimates it: measured joint torque minus the model's
+  // dynamics, tau_ext = M~ qdd + c~ + g~ - passive~ - tau_m, qdd from the encoder velocities
+  // (qd: those before the step).
+  void estimateTauExt(const Joints& tau, const Joints& qd) {
+    const mjData* d = plant.get();
+    mjData* ed = est.get();
     Joints qdd{}, mqdd{}, residual{};
     for (std::size_t i = 0; i < kJointCount; ++i) qdd[i] = (d->qvel[i] - qd[i]) / dt;
-    mj_mulM(em, ed, mqdd.data(), qdd.data());
+    mj_mulM(est_model.get(), ed, mqdd.data(), qdd.data());
     for (std::size_t i = 0; i < kJointCount; ++i) {
-      const double tau_measured = tau[i] + sp.tau_noise_nm[i] * normal(rng);
+      const double tau_measured = tau[i] + s.sensing.tau_noise_nm[i] * normal(rng);
       residual[i] = mqdd[i] + ed->qfrc_bias[i] - ed->qfrc_passive[i] - tau_measured;
     }
     tau_filter.update(residual);
+  }
 
-    // Wrist F/T: MuJoCo reports the force/torque the gripper receives from link7 in the sensor
-    // frame; the environment's wrench on the payload is its negative minus the payload's gravity
-    // (quasi-static). The compensation uses the identified payload.
+  // Wrist F/T: MuJoCo reports the force/torque the gripper receives from link7 in the sensor
+  // frame; the environment's wrench on the payload is its negative minus the payload's gravity
+  // (quasi-static). The compensation uses the identified payload.
+  void measureWrench() {
+    const mjData* d = plant.get();
     std::array<double, 9> r_sensor{};
     for (int a = 0; a < 9; ++a) r_sensor[static_cast<std::size_t>(a)] = d->site_xmat[9 * ft_site + a];
     const Wrench g_id = payloadGravityWrench(payload_mass_id, payload_com_id, r_sensor);
@@ -269,7 +297,6 @@ struct Twin::Impl {
       w[a + 3] = -d->sensordata[ft_torque_adr + static_cast<int>(a)] - g_id[a + 3];
     }
     ft_filter.update(w);
-    collectContacts();
   }
 
   // Robot–environment contacts of the last step: who touches, and the total force on the robot.
