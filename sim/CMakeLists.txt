@@ -6,6 +6,7 @@ add_library(cep_sim STATIC
   src/controller.cpp
   src/sensing.cpp
   src/arm_contacts.cpp
+  src/clearance.cpp
   src/twin.cpp
   src/recording_plot.cpp
   src/kinematics.cpp
@@ -27,8 +28,9 @@ target_link_libraries(cep_sim
   PUBLIC cep::core
   PRIVATE mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json cep::build_flags)
 
-# cep-sim: run scenarios, build datasets, plot recordings.
+# cep-sim: run scenarios, build datasets, plot recordings, the arm's kinematics (pose).
 add_executable(cep-sim
   cli/main.cpp
+  cli/pose_command.cpp
 )
-target_link_libraries(cep-sim PRIVATE cep::sim cep::core CLI11::CLI11 cep::build_flags)
+target_link_libraries(cep-sim PRIVATE cep::sim cep::core CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)

@@ -58,7 +58,10 @@ add_executable(cep_sim_tests
   sim/sensing_test.cpp
   sim/twin_test.cpp
   sim/recording_plot_test.cpp
+  sim/kinematics_test.cpp
+  sim/clearance_test.cpp
   sim/dataset_test.cpp
+  sim/cli_test.cpp
 )
 target_include_directories(cep_sim_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_sim_tests PRIVATE cep::sim cep::core GTest::gtest GTest::gtest_main mujoco::mujoco

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -18,10 +19,24 @@
 #include "cep/sim/recording_plot.hpp"
 #include "cep/sim/scenario.hpp"
 #include "cep/sim/twin.hpp"
+#include "pose_command.hpp"
 
 namespace {
 
-// `cep-sim run`: simulates the scenario open loop and writes the recording; one summary line.
+// One line per contact event of a recording: id, classes, start and end, peak force.
+void printContactEpisodes(const cep::Recording& rec) {
+  for (const cep::sim::ContactEpisode& e : cep::sim::contactEpisodes(rec)) {
+    std::string classes;
+    for (cep::ContactClass c : e.classes) classes += (classes.empty() ? "" : "+") + std::string(cep::toString(c));
+    char line[256];
+    std::snprintf(line, sizeof(line), "  event %d: %s, %.3f s to %.3f s, peak contact force %.1f N\n", e.event,
+                  classes.empty() ? "unlabelled" : classes.c_str(), e.start_s, e.end_s, e.peak_force_n);
+    std::cout << line;
+  }
+}
+
+// `cep-sim run`: simulates the scenario open loop and writes the recording; one summary line,
+// then one line per contact event.
 int runCommand(const std::string& scenario_path, const std::string& out) {
   const cep::sim::Scenario scenario = cep::sim::loadScenario(scenario_path);
   const auto start = std::chrono::steady_clock::now();
@@ -33,6 +48,7 @@ int runCommand(const std::string& scenario_path, const std::string& out) {
   std::cout << out << ": " << rec.frames.size() << " frames, " << rec.meta("contacts").value_or("0")
             << " contact events, peak contact force " << peak << " N, " << rec.frames.back().t << " s simulated in "
             << wall << " s\n";
+  printContactEpisodes(rec);
   return 0;
 }
 
@@ -91,40 +107,70 @@ int scenariosCommand(const std::string& which, const std::string& out, std::uint
   return 0;
 }
 
+// The options of every subcommand but `pose`, filled by CLI11.
+struct Options {
+  CLI::App* run = nullptr;
+  CLI::App* plot = nullptr;
+  CLI::App* dataset = nullptr;
+  CLI::App* scenarios = nullptr;
+  std::string scenario_path, out;
+  std::string recording_path, plot_out;
+  double width = 1200.0;
+  std::string dataset_kind, dataset_out;
+  std::uint64_t dataset_seed = cep::sim::DatasetOptions{}.seed;
+  unsigned dataset_threads = 0;
+  std::string scenarios_kind, scenarios_out;
+  std::uint64_t scenarios_seed = cep::sim::DatasetOptions{}.seed;
+};
+
+void addRunAndPlot(CLI::App& app, Options& o) {
+  o.run = app.add_subcommand("run", "Run a scenario open loop and write its recording CSV (SPEC §3)");
+  o.run->add_option("scenario", o.scenario_path, "Scenario JSON (docs/scenarios.md)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  o.run->add_option("--out", o.out, "Output recording CSV")->required();
+  o.plot = app.add_subcommand("plot", "Draw a recording (tau_ext, wrench, labels over time) as SVG");
+  o.plot->add_option("recording", o.recording_path, "Recording CSV")->required()->check(CLI::ExistingFile);
+  o.plot->add_option("--out", o.plot_out, "Output SVG file")->required();
+  o.plot->add_option("--width", o.width, "Width [px]")->capture_default_str();
+}
+
+void addDatasetCommands(CLI::App& app, Options& o) {
+  o.dataset = app.add_subcommand("dataset", "Generate the paper (SPEC §8) or painting dataset with manifest.json");
+  o.dataset->add_option("kind", o.dataset_kind, "paper or painting")
+      ->required()
+      ->check(CLI::IsMember({"paper", "painting"}));
+  o.dataset->add_option("--out", o.dataset_out, "Output directory")->required();
+  o.dataset->add_option("--seed", o.dataset_seed, "Dataset seed")->capture_default_str();
+  o.dataset->add_option("--threads", o.dataset_threads, "Worker threads (0 = all cores)")->capture_default_str();
+  o.scenarios = app.add_subcommand(
+      "scenarios", "Write a dataset's planned scenarios as JSON (no simulation; `run` one to record it)");
+  o.scenarios->add_option("kind", o.scenarios_kind, "paper or painting")
+      ->required()
+      ->check(CLI::IsMember({"paper", "painting"}));
+  o.scenarios->add_option("--out", o.scenarios_out, "Output directory")->required();
+  o.scenarios->add_option("--seed", o.scenarios_seed, "Dataset seed")->capture_default_str();
+}
+
+int dispatch(const Options& o, const cep::sim::cli::PoseOptions& pose) {
+  if (*o.run) return runCommand(o.scenario_path, o.out);
+  if (*o.plot) return plotCommand(o.recording_path, o.plot_out, o.width);
+  if (*o.dataset) return datasetCommand(o.dataset_kind, o.dataset_out, o.dataset_seed, o.dataset_threads);
+  if (*o.scenarios) return scenariosCommand(o.scenarios_kind, o.scenarios_out, o.scenarios_seed);
+  if (*pose.pose) return cep::sim::cli::runPoseCommand(pose);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"cep-sim — the MuJoCo twin of a 7-DoF cobot: run scenarios and record them"};
   app.require_subcommand(1);
-  std::string scenario_path, out;
-  auto* run = app.add_subcommand("run", "Run a scenario open loop and write its recording CSV (SPEC §3)");
-  run->add_option("scenario", scenario_path, "Scenario JSON (docs/scenarios.md)")->required()->check(CLI::ExistingFile);
-  run->add_option("--out", out, "Output recording CSV")->required();
-  std::string recording_path, plot_out;
-  double width = 1200.0;
-  auto* plot = app.add_subcommand("plot", "Draw a recording (tau_ext, wrench, labels over time) as SVG");
-  plot->add_option("recording", recording_path, "Recording CSV")->required()->check(CLI::ExistingFile);
-  plot->add_option("--out", plot_out, "Output SVG file")->required();
-  plot->add_option("--width", width, "Width [px]")->capture_default_str();
-  std::string dataset_kind, dataset_out;
-  std::uint64_t dataset_seed = cep::sim::DatasetOptions{}.seed;
-  unsigned dataset_threads = 0;
-  auto* dataset = app.add_subcommand("dataset", "Generate the paper (SPEC §8) or painting dataset with manifest.json");
-  dataset->add_option("kind", dataset_kind, "paper or painting")
-      ->required()
-      ->check(CLI::IsMember({"paper", "painting"}));
-  dataset->add_option("--out", dataset_out, "Output directory")->required();
-  dataset->add_option("--seed", dataset_seed, "Dataset seed")->capture_default_str();
-  dataset->add_option("--threads", dataset_threads, "Worker threads (0 = all cores)")->capture_default_str();
-  std::string scenarios_kind, scenarios_out;
-  std::uint64_t scenarios_seed = cep::sim::DatasetOptions{}.seed;
-  auto* scenarios = app.add_subcommand(
-      "scenarios", "Write a dataset's planned scenarios as JSON (no simulation; `run` one to record it)");
-  scenarios->add_option("kind", scenarios_kind, "paper or painting")
-      ->required()
-      ->check(CLI::IsMember({"paper", "painting"}));
-  scenarios->add_option("--out", scenarios_out, "Output directory")->required();
-  scenarios->add_option("--seed", scenarios_seed, "Dataset seed")->capture_default_str();
+  Options o;
+  cep::sim::cli::PoseOptions pose;
+  addRunAndPlot(app, o);
+  addDatasetCommands(app, o);
+  cep::sim::cli::addPoseCommand(app, pose);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -134,13 +180,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   try {
-    if (*run) return runCommand(scenario_path, out);
-    if (*plot) return plotCommand(recording_path, plot_out, width);
-    if (*dataset) return datasetCommand(dataset_kind, dataset_out, dataset_seed, dataset_threads);
-    if (*scenarios) return scenariosCommand(scenarios_kind, scenarios_out, scenarios_seed);
+    return dispatch(o, pose);
   } catch (const std::exception& e) {
     std::cerr << e.what() << "\n";
     return 2;
   }
-  return 0;
 }

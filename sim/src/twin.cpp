@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -452,6 +453,30 @@ void bridgeEventGaps(Recording& rec) {
     }
     i = j;
   }
+}
+
+std::vector<ContactEpisode> contactEpisodes(const Recording& rec) {
+  std::map<int, ContactEpisode> by_id;
+  for (std::size_t i = 0; i < rec.events.size() && i < rec.frames.size(); ++i) {
+    const int id = rec.events[i];
+    if (id == 0) continue;
+    const double t = rec.frames[i].t;
+    auto [it, fresh] = by_id.try_emplace(id);
+    ContactEpisode& e = it->second;
+    if (fresh) {
+      e.event = id;
+      e.start_s = t;
+    }
+    e.end_s = t;
+    if (i < rec.contact_force.size()) e.peak_force_n = std::max(e.peak_force_n, rec.contact_force[i]);
+    if (i < rec.labels.size() && rec.labels[i] && *rec.labels[i] != ContactClass::kNone &&
+        std::find(e.classes.begin(), e.classes.end(), *rec.labels[i]) == e.classes.end()) {
+      e.classes.push_back(*rec.labels[i]);
+    }
+  }
+  std::vector<ContactEpisode> out;
+  for (auto& [id, e] : by_id) out.push_back(std::move(e));
+  return out;
 }
 
 Recording runScenario(const Scenario& scenario) {

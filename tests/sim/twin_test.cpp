@@ -12,6 +12,8 @@
 
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
+#include "cep/sim/arm_geometry.hpp"
+#include "cep/sim/kinematics.hpp"
 #include "cep/sim/trajectory.hpp"
 
 namespace cep::sim {
@@ -482,6 +484,74 @@ TEST(TwinGroundTruth, BridgeEventGapsJoinsShortBreaksOfOneEvent) {
   EXPECT_EQ(r.events, expected);                       // 1's gap bridged; 2 -> 3 is a new event
   EXPECT_EQ(r.labels[3], ContactClass::kTaskContact);  // the gap takes the event's label
   EXPECT_EQ(r.labels[8], ContactClass::kNone);
+}
+
+// The dummy's shoulder beside the gripper at the home pose, `gap_m` from touching it (negative:
+// inside it), the rest of the dummy turned away from the arm.
+Scenario dummyBesideTheGripper(double gap_m) {
+  Scenario s;
+  s.kind = RecordingKind::kCollision;
+  s.duration_s = 0.2;
+  s.trajectory = {{0.0, kHomeQ}, {0.2, kHomeQ}};
+  const ArmPoints a = armPoints(kHomeQ, s.robot_params.tool.length_m);
+  s.dummy.enabled = true;
+  s.dummy.yaw_rad = 3.14159 / 2;
+  s.dummy.pos_m = {a.gripper[0] + kGripperRadiusM + 0.08 + gap_m, a.gripper[1], a.gripper[2]};
+  return s;
+}
+
+TEST(Twin, RefusesADummyThatOverlapsTheArmAtTheStart) {
+  std::string msg;
+  try {
+    Twin twin(dummyBesideTheGripper(-0.012));
+  } catch (const InvalidArgument& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("/dummy: the dummy overlaps the arm at t = 0"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("shoulder (body dummy_shoulder, geom dummy_shoulder_geom)"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("12 mm inside gripper (geom gripper_geom)"), std::string::npos) << msg;
+  EXPECT_THROW(runScenario(dummyBesideTheGripper(-0.0005)), InvalidArgument);
+}
+
+TEST(Twin, AcceptsADummyThatComesCloseWithoutTouching) {
+  const Recording rec = runScenario(dummyBesideTheGripper(0.003));
+  ASSERT_FALSE(rec.frames.empty());
+  EXPECT_LT(*std::max_element(rec.contact_force.begin(), rec.contact_force.end()), 1.0);
+  EXPECT_EQ(rec.meta("contacts"), "0");
+}
+
+TEST(RunScenario, WritesTheRoleMetadataOnlyWhenTheScenarioSetsIt) {
+  Scenario s;
+  s.duration_s = 0.1;
+  EXPECT_FALSE(runScenario(s).meta("role").has_value());
+  s.role = std::string(kReferenceRole);
+  const Recording ref = runScenario(s);
+  EXPECT_EQ(ref.meta("role"), "reference");
+  EXPECT_TRUE(ref.hasReferenceRole());
+  EXPECT_EQ(ref.metadata.back().first, "role");  // after every other key: older files keep their bytes
+}
+
+TEST(ContactEpisodes, GivesEachEventsClassesTimesAndPeakForce) {
+  Recording r;
+  r.frames.resize(8);
+  for (std::size_t i = 0; i < r.frames.size(); ++i) r.frames[i].t = 0.5 * static_cast<double>(i + 1);
+  r.events = {0, 1, 1, 1, 0, 2, 2, 0};
+  r.labels = {ContactClass::kNone,           ContactClass::kTaskContact, ContactClass::kControlContact,
+              ContactClass::kTaskContact,    ContactClass::kNone,        ContactClass::kCollision,
+              std::nullopt,                  ContactClass::kNone};
+  r.contact_force = {0, 3, 9, 4, 0, 80, 120, 0};
+  const std::vector<ContactEpisode> e = contactEpisodes(r);
+  ASSERT_EQ(e.size(), 2U);
+  EXPECT_EQ(e[0].event, 1);
+  EXPECT_EQ(e[0].classes, (std::vector<ContactClass>{ContactClass::kTaskContact, ContactClass::kControlContact}));
+  EXPECT_DOUBLE_EQ(e[0].start_s, 1.0);
+  EXPECT_DOUBLE_EQ(e[0].end_s, 2.0);
+  EXPECT_DOUBLE_EQ(e[0].peak_force_n, 9.0);
+  EXPECT_EQ(e[1].classes, std::vector<ContactClass>{ContactClass::kCollision});
+  EXPECT_DOUBLE_EQ(e[1].start_s, 3.0);
+  EXPECT_DOUBLE_EQ(e[1].end_s, 3.5);
+  EXPECT_DOUBLE_EQ(e[1].peak_force_n, 120.0);
+  EXPECT_TRUE(contactEpisodes(Recording{}).empty());
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <optional>
+#include <vector>
 
 #include "cep/core/contact_class.hpp"
 #include "cep/core/recording.hpp"
@@ -80,6 +81,21 @@ class Twin final : public RobotInterface {
 /// (number of events), interactions (events a person takes part in), reference (if set), seed,
 /// duration_s, scenario, and role (if the scenario sets it). Throws as Twin.
 Recording runScenario(const Scenario& scenario);
+
+/// One contact event of a recording's ground truth (its `event` column).
+struct ContactEpisode {
+  int event = 0;                       ///< event id (1, 2, ...)
+  std::vector<ContactClass> classes;   ///< the labels its samples carry, in order of first appearance
+  double start_s = 0.0;                ///< time of its first sample [s]
+  double end_s = 0.0;                  ///< time of its last sample [s]
+  double peak_force_n = 0.0;           ///< largest `contact_force` in it [N] (0 without that column)
+
+  bool operator==(const ContactEpisode&) const = default;
+};
+
+/// The contact events of a recording, in order of their ids: when each starts and ends, its
+/// classes and its peak contact force. Empty when the recording has no `event` column.
+std::vector<ContactEpisode> contactEpisodes(const Recording& recording);
 
 /// Gives the samples of a short contact gap inside one event (0 between two runs of the same
 /// id) that event's id, and its label when the label is the same on both sides. runScenario
