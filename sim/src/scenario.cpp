@@ -261,23 +261,8 @@ class Reader {
   const std::string& source_;
 };
 
-Scenario fromJson(const json& root, const Reader& r) {
-  Scenario s;
-  r.expectObject(root, "");
-  r.checkKeys(root, "",
-              {"name", "robot", "task", "kind", "reference", "role", "description", "seed", "model_seed", "duration_s",
-               "robot_params", "controller", "sensing", "trajectory", "table", "boxes", "dummy", "interactions"});
-  r.read(root, "name", "", s.name);
-  r.read(root, "robot", "", s.robot);
-  r.read(root, "task", "", s.task);
-  r.readKind(root, "kind", "", s.kind);
-  r.read(root, "reference", "", s.reference);
-  r.read(root, "role", "", s.role);
-  r.read(root, "description", "", s.description);
-  r.read(root, "seed", "", s.seed);
-  r.read(root, "model_seed", "", s.model_seed);
-  r.read(root, "duration_s", "", s.duration_s);
-
+// `robot_params` and `controller`.
+void readRobotAndController(const json& root, const Reader& r, Scenario& s) {
   r.readObject(
       root, "robot_params", "", {"link_mass_kg", "gripper_mass_kg", "tool"}, [&](const json& o, const std::string& p) {
         RobotParams& rp = s.robot_params;
@@ -297,7 +282,10 @@ Scenario fromJson(const json& root, const Reader& r) {
                  r.read(o, "damping_ratio", p, s.controller.damping_ratio);
                  r.read(o, "physics_rate_hz", p, s.controller.physics_rate_hz);
                });
+}
 
+// `sensing`.
+void readSensing(const json& root, const Reader& r, Scenario& s) {
   r.readObject(
       root, "sensing", "",
       {"sample_rate_hz", "tau_noise_nm", "tau_bias_nm", "model_mass_error", "model_com_error_m", "friction_coulomb_nm",
@@ -322,15 +310,10 @@ Scenario fromJson(const json& root, const Reader& r) {
         r.read(o, "tool_com_error_m", p, sp.tool_com_error_m);
         r.read(o, "ft_filter_hz", p, sp.ft_filter_hz);
       });
+}
 
-  r.readList(root, "trajectory", "", s.trajectory, [&](const json& o, const std::string& p, Waypoint& w) {
-    r.checkKeys(o, p, {"t_s", "q_rad"});
-    if (Reader::member(o, "t_s") == nullptr) r.fail(child(p, "t_s"), "is required");
-    if (Reader::member(o, "q_rad") == nullptr) r.fail(child(p, "q_rad"), "is required");
-    r.read(o, "t_s", p, w.t_s);
-    r.readJoints(o, "q_rad", p, w.q_rad);
-  });
-
+// `table`, `boxes` and `dummy`.
+void readWorld(const json& root, const Reader& r, Scenario& s) {
   r.readObject(root, "table", "", {"enabled", "center_m", "half_size_m", "friction"},
                [&](const json& o, const std::string& p) {
                  r.read(o, "enabled", p, s.table.enabled);
@@ -362,7 +345,21 @@ Scenario fromJson(const json& root, const Reader& r) {
                  r.read(o, "tissue_stiffness_n_per_m", p, d.tissue_stiffness_n_per_m);
                  r.read(o, "tissue_damping_ratio", p, d.tissue_damping_ratio);
                });
+}
 
+// `trajectory`.
+void readTrajectory(const json& root, const Reader& r, Scenario& s) {
+  r.readList(root, "trajectory", "", s.trajectory, [&](const json& o, const std::string& p, Waypoint& w) {
+    r.checkKeys(o, p, {"t_s", "q_rad"});
+    if (Reader::member(o, "t_s") == nullptr) r.fail(child(p, "t_s"), "is required");
+    if (Reader::member(o, "q_rad") == nullptr) r.fail(child(p, "q_rad"), "is required");
+    r.read(o, "t_s", p, w.t_s);
+    r.readJoints(o, "q_rad", p, w.q_rad);
+  });
+}
+
+// `interactions`.
+void readInteractions(const json& root, const Reader& r, Scenario& s) {
   r.readList(root, "interactions", "", s.interactions, [&](const json& o, const std::string& p, Interaction& i) {
     r.checkKeys(o, p,
                 {"type", "body", "point_m", "direction", "start_s", "rise_s", "duration_s", "peak_n", "turn_rad"});
@@ -376,6 +373,29 @@ Scenario fromJson(const json& root, const Reader& r) {
     r.read(o, "peak_n", p, i.peak_n);
     r.read(o, "turn_rad", p, i.turn_rad);
   });
+}
+
+Scenario fromJson(const json& root, const Reader& r) {
+  Scenario s;
+  r.expectObject(root, "");
+  r.checkKeys(root, "",
+              {"name", "robot", "task", "kind", "reference", "role", "description", "seed", "model_seed", "duration_s",
+               "robot_params", "controller", "sensing", "trajectory", "table", "boxes", "dummy", "interactions"});
+  r.read(root, "name", "", s.name);
+  r.read(root, "robot", "", s.robot);
+  r.read(root, "task", "", s.task);
+  r.readKind(root, "kind", "", s.kind);
+  r.read(root, "reference", "", s.reference);
+  r.read(root, "role", "", s.role);
+  r.read(root, "description", "", s.description);
+  r.read(root, "seed", "", s.seed);
+  r.read(root, "model_seed", "", s.model_seed);
+  r.read(root, "duration_s", "", s.duration_s);
+  readRobotAndController(root, r, s);
+  readSensing(root, r, s);
+  readTrajectory(root, r, s);
+  readWorld(root, r, s);
+  readInteractions(root, r, s);
   return s;
 }
 
@@ -596,10 +616,9 @@ void validateInteraction(const Scenario& s, const Interaction& in, const std::st
   }
 }
 
-}  // namespace
 
-void validateScenario(const Scenario& s, const std::string& source) {
-  const Validator v(source);
+// The top-level fields.
+void validateHeader(const Scenario& s, const Validator& v) {
   v.checkName("/name", s.name, "it names files");
   v.checkText("/robot", s.robot, false);
   v.checkText("/task", s.task, false);
@@ -612,7 +631,9 @@ void validateScenario(const Scenario& s, const std::string& source) {
   }
   v.checkText("/description", s.description, true);
   v.check("/duration_s", s.duration_s, leftOpen(0.0, kMaxDurationS, "s"));
+}
 
+void validateRobot(const Scenario& s, const Validator& v) {
   const RobotParams& rp = s.robot_params;
   v.check("/robot_params/link_mass_kg", rp.link_mass_kg, leftOpen(0.0, 50.0, "kg"));
   v.check("/robot_params/gripper_mass_kg", rp.gripper_mass_kg, leftOpen(0.0, 50.0, "kg"));
@@ -625,7 +646,10 @@ void validateScenario(const Scenario& s, const std::string& source) {
   // The tool starts at the end of the 0.07 m gripper and needs some length of its own.
   v.check("/robot_params/tool/length_m", rp.tool.length_m,
           rp.tool.kind == ToolKind::kNone ? closed(0.0, 0.5, "m") : Range{0.1, 0.5, true, false, "m"});
+}
 
+// `controller` and `sensing`, whose rates and filters depend on each other.
+void validateControlAndSensing(const Scenario& s, const Validator& v) {
   const ControllerParams& c = s.controller;
   v.check("/controller/stiffness_nm_per_rad", c.stiffness_nm_per_rad, closed(0.0, 10000.0, "N·m/rad"));
   v.check("/controller/damping_ratio", c.damping_ratio, closed(0.0, 2.0));
@@ -656,9 +680,10 @@ void validateScenario(const Scenario& s, const std::string& source) {
   v.check("/sensing/tool_mass_error", sp.tool_mass_error, closed(0.0, 0.5));
   v.check("/sensing/tool_com_error_m", sp.tool_com_error_m, closed(0.0, 0.1, "m"));
   v.check("/sensing/ft_filter_hz", sp.ft_filter_hz, leftOpen(0.0, nyquist, "Hz (half the physics rate)"));
+}
 
-  validateTrajectory(s, v);
-
+// `table`, `boxes` and `dummy`.
+void validateWorld(const Scenario& s, const Validator& v) {
   v.check("/table/center_m", s.table.center_m, closed(-2.0, 2.0, "m"));
   v.check("/table/half_size_m", s.table.half_size_m, leftOpen(0.0, 2.0, "m"));
   v.check("/table/friction", s.table.friction, closed(0.0, 2.0));
@@ -685,7 +710,17 @@ void validateScenario(const Scenario& s, const std::string& source) {
   v.check("/dummy/spring_damping_ns_per_m", d.spring_damping_ns_per_m, closed(0.0, 1e4, "N·s/m"));
   v.check("/dummy/tissue_stiffness_n_per_m", d.tissue_stiffness_n_per_m, leftOpen(0.0, 1e6, "N/m"));
   v.check("/dummy/tissue_damping_ratio", d.tissue_damping_ratio, closed(0.0, 5.0));
+}
 
+}  // namespace
+
+void validateScenario(const Scenario& s, const std::string& source) {
+  const Validator v(source);
+  validateHeader(s, v);
+  validateRobot(s, v);
+  validateControlAndSensing(s, v);
+  validateTrajectory(s, v);
+  validateWorld(s, v);
   for (std::size_t i = 0; i < s.interactions.size(); ++i) {
     validateInteraction(s, s.interactions[i], child("/interactions", i), v);
   }
@@ -714,34 +749,17 @@ Scenario loadScenario(const std::filesystem::path& path) {
   return parseScenario(text.str(), path.string());
 }
 
-std::string toJson(const Scenario& s) {
-  auto name = [](const auto& names, auto e) {
-    const auto i = static_cast<std::size_t>(e);
-    return i < names.size() ? std::string(names[i]) : std::string("?");
-  };
-  const ToolParams& tool = s.robot_params.tool;
-  const SensingParams& sp = s.sensing;
-  ordered_json j;
-  j["name"] = s.name;
-  j["robot"] = s.robot;
-  j["task"] = s.task;
-  j["kind"] = std::string(toString(s.kind));
-  j["reference"] = s.reference;
-  j["role"] = s.role;
-  j["description"] = s.description;
-  j["seed"] = s.seed;
-  j["model_seed"] = s.model_seed;
-  j["duration_s"] = s.duration_s;
-  j["robot_params"] = ordered_json{{"link_mass_kg", s.robot_params.link_mass_kg},
-                                   {"gripper_mass_kg", s.robot_params.gripper_mass_kg},
-                                   {"tool", ordered_json{{"kind", name(kToolKindNames, tool.kind)},
-                                                         {"mass_kg", tool.mass_kg},
-                                                         {"com_m", tool.com_m},
-                                                         {"length_m", tool.length_m}}}};
-  j["controller"] = ordered_json{{"stiffness_nm_per_rad", s.controller.stiffness_nm_per_rad},
-                                 {"damping_ratio", s.controller.damping_ratio},
-                                 {"physics_rate_hz", s.controller.physics_rate_hz}};
-  j["sensing"] = ordered_json{{"sample_rate_hz", sp.sample_rate_hz},
+namespace {
+
+// The JSON name of enum value e, "?" for a value outside the names.
+template <std::size_t N, typename Enum>
+std::string enumName(const std::array<std::string_view, N>& names, Enum e) {
+  const auto i = static_cast<std::size_t>(e);
+  return i < names.size() ? std::string(names[i]) : std::string("?");
+}
+
+ordered_json sensingJson(const SensingParams& sp) {
+  return ordered_json{{"sample_rate_hz", sp.sample_rate_hz},
                               {"tau_noise_nm", sp.tau_noise_nm},
                               {"tau_bias_nm", sp.tau_bias_nm},
                               {"model_mass_error", sp.model_mass_error},
@@ -757,9 +775,10 @@ std::string toJson(const Scenario& s) {
                               {"tool_mass_error", sp.tool_mass_error},
                               {"tool_com_error_m", sp.tool_com_error_m},
                               {"ft_filter_hz", sp.ft_filter_hz}};
-  ordered_json traj = ordered_json::array();
-  for (const Waypoint& w : s.trajectory) traj.push_back(ordered_json{{"t_s", w.t_s}, {"q_rad", w.q_rad}});
-  j["trajectory"] = std::move(traj);
+}
+
+// `table`, `boxes` and `dummy`.
+void addWorldJson(const Scenario& s, ordered_json& j) {
   j["table"] = ordered_json{{"enabled", s.table.enabled},
                             {"center_m", s.table.center_m},
                             {"half_size_m", s.table.half_size_m},
@@ -777,14 +796,45 @@ std::string toJson(const Scenario& s) {
   j["dummy"] = ordered_json{{"enabled", d.enabled},
                             {"pos_m", d.pos_m},
                             {"yaw_rad", d.yaw_rad},
-                            {"mount", name(kMountNames, d.mount)},
+                            {"mount", enumName(kMountNames, d.mount)},
                             {"spring_n_per_m", d.spring_n_per_m},
                             {"spring_damping_ns_per_m", d.spring_damping_ns_per_m},
                             {"tissue_stiffness_n_per_m", d.tissue_stiffness_n_per_m},
                             {"tissue_damping_ratio", d.tissue_damping_ratio}};
+}
+
+}  // namespace
+
+std::string toJson(const Scenario& s) {
+  const ToolParams& tool = s.robot_params.tool;
+  ordered_json j;
+  j["name"] = s.name;
+  j["robot"] = s.robot;
+  j["task"] = s.task;
+  j["kind"] = std::string(toString(s.kind));
+  j["reference"] = s.reference;
+  j["role"] = s.role;
+  j["description"] = s.description;
+  j["seed"] = s.seed;
+  j["model_seed"] = s.model_seed;
+  j["duration_s"] = s.duration_s;
+  j["robot_params"] = ordered_json{{"link_mass_kg", s.robot_params.link_mass_kg},
+                                   {"gripper_mass_kg", s.robot_params.gripper_mass_kg},
+                                   {"tool", ordered_json{{"kind", enumName(kToolKindNames, tool.kind)},
+                                                         {"mass_kg", tool.mass_kg},
+                                                         {"com_m", tool.com_m},
+                                                         {"length_m", tool.length_m}}}};
+  j["controller"] = ordered_json{{"stiffness_nm_per_rad", s.controller.stiffness_nm_per_rad},
+                                 {"damping_ratio", s.controller.damping_ratio},
+                                 {"physics_rate_hz", s.controller.physics_rate_hz}};
+  j["sensing"] = sensingJson(s.sensing);
+  ordered_json traj = ordered_json::array();
+  for (const Waypoint& w : s.trajectory) traj.push_back(ordered_json{{"t_s", w.t_s}, {"q_rad", w.q_rad}});
+  j["trajectory"] = std::move(traj);
+  addWorldJson(s, j);
   ordered_json inters = ordered_json::array();
   for (const Interaction& in : s.interactions) {
-    inters.push_back(ordered_json{{"type", name(kInteractionTypeNames, in.type)},
+    inters.push_back(ordered_json{{"type", enumName(kInteractionTypeNames, in.type)},
                                   {"body", in.body},
                                   {"point_m", in.point_m},
                                   {"direction", in.direction},
