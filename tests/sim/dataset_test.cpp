@@ -210,14 +210,13 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
   }
 }
 
-// Task contacts are made with the tool tilted up to 0.25 rad from the vertical (joint 6 off the
-// straight-down pose pi - q2 - q4), both ways across the set, the elbow within 2.0 rad.
-// Task tools are tilted up to 0.25 rad from the vertical, towards or away from the base, and the
-// elbow is swung out of the vertical plane through the base by up to 0.6 rad (joint 3) as a person
-// teaching a 7-DoF arm leaves it. Checked with MuJoCo's own kinematics, not the planner's: at
-// every task waypoint the tool points down and its axis leans only within the vertical plane
-// through the base axis and the tool tip. Before session 8 the elbow was always in that plane
-// (joint 3 at 0), so a press straight down loaded neither joint 1 nor joint 3.
+// Task tools are tilted up to 0.25 rad from the vertical (joint 6 off the straight-down pose
+// pi - q2 - q4), towards or away from the base, both ways across the set, the elbow within
+// 2.0 rad; and the elbow is swung out of the vertical plane through the base by up to 0.6 rad
+// (joint 3) as a person teaching a 7-DoF arm leaves it, so that a press straight down loads
+// joints 1 and 3 too. Checked with MuJoCo's own kinematics, not the planner's: at every task
+// waypoint the tool points down and its axis leans only within the vertical plane through the
+// base axis and the tool tip.
 TEST(DatasetPlan, TaskToolsAreTiltedInTheirPlaneAndTheElbowSwungBothWays) {
   double lowest_tilt = 0.0, highest_tilt = 0.0, lowest_swing = 0.0, highest_swing = 0.0;
   std::size_t checked = 0;
@@ -300,10 +299,8 @@ void runGroup(const std::string& group, std::initializer_list<std::uint64_t> see
 
 // Box pushes, run in the twin: each touches only its box (three events of a light push, no
 // landing on a box that an earlier push moved), and side boxes are pushed sideways too, which
-// loads the vertical base joint as a hand's push does. Before session 7 every push was within
-// 29 degrees of away from the base, and the tool landed 11 cm from the box's centre whatever the
-// direction, so a diagonal landing could clip the box's edge: seed 3's push_01 recorded a fourth,
-// 86 N event.
+// loads the vertical base joint as a hand's push does. Seed 3's push_01 lands diagonally next
+// to its box: the tool must clear the box's edge there (no fourth, heavy event).
 TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
   std::size_t sideways = 0, events = 0;
   runGroup("task_contact/push", {3, 19}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
@@ -335,8 +332,8 @@ TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
 
 // A mixed recording's hand joins a task contact that is under way: the event begins as the
 // task's, with at least 0.5 s of task_contact before the hand's control_contact, so the verdict
-// at onset + 300 ms is about the task. Before session 7 the hand came at the touch (mixed_02)
-// or before it (mixed_01), so the "task" event was a person's from its start.
+// at onset + 300 ms is about the task (a hand at or before the touch would make the "task"
+// event a person's from its start).
 TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
   std::size_t joined = 0;
   runGroup("mixed", {19, 7}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
@@ -367,8 +364,7 @@ const DatasetRecording* byName(const std::vector<DatasetRecording>& plan, const 
 }
 
 // Painting trials replay the reference's taught strokes; only the world differs, as on another
-// run: the bolted table's top within ±0.2 mm. Before session 8 each trial was commanded 4-8 mm
-// into the table against the reference's 6 mm.
+// run: the bolted table's top within ±0.2 mm, the commanded press depth the reference's.
 TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
   const DatasetRecording* ref = byName(plan, "painting_reference");
@@ -394,8 +390,7 @@ TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
 
 // The paint roller rolls along its strokes: its sleeve turns on a free axle across the stroke,
 // so the table's tangential force on it is the bearing's and the rolling resistance, a few % of
-// the press force. Before session 8 the sleeve was fixed to the tool and the strokes ran at
-// 20-30 degrees to its rolling direction: the roller was dragged, at 34-41 % of the press force.
+// the press force (a roller dragged with sliding friction would see a third of it and more).
 TEST(DatasetRun, PaintRollerRollsAlongItsStrokes) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
   const DatasetRecording* ref = byName(plan, "painting_reference");

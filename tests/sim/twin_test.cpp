@@ -421,8 +421,8 @@ TEST(TwinDeterminism, ModelSeedSharesTheModelErrorsAcrossRuns) {
   const double same_robot = meanDiff(ra, rb), other_robot = meanDiff(rb, rc);
   EXPECT_GT(same_robot, 0.0);  // other noise
   EXPECT_LT(4.0 * same_robot, other_robot) << same_robot << " vs " << other_robot;
-  // Without a model_seed the errors are the first draws of the run's seed, as before: a run of
-  // seed 77 has the robot of model_seed 77.
+  // Without a model_seed the errors are the first draws of the run's seed: a run of seed 77
+  // has the robot of model_seed 77.
   Scenario d = a;
   d.model_seed = 0;
   d.seed = 77;

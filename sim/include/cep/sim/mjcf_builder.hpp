@@ -1,8 +1,9 @@
 #pragma once
 /// @file
-/// Builds the project-authored MJCF of the twin: a KUKA LWR-IV+-like 7-DoF arm (DH geometry
-/// base-to-joint-2 0.31 m, upper arm 0.40 m, forearm 0.39 m, flange 0.078 m) with a wrist F/T
-/// site, gripper and tool, and the world of a scenario (table, boxes, dummy).
+/// Builds the project-authored MJCF of the twin: a KUKA LWR-IV+-like 7-DoF arm on the geometry
+/// table of cep/sim/arm_geometry.hpp (base-to-joint-2 0.31 m, upper arm 0.40 m, forearm 0.39 m,
+/// flange 0.078 m) with a wrist F/T site, gripper and tool, and the world of a scenario (table,
+/// boxes, dummy).
 ///
 /// Names in the model: bodies link1..link7, gripper, tool, table, box_<name>, dummy_head,
 /// dummy_shoulder, dummy_arm; joints j1..j7; motors m1..m7; geoms link<i>_geom; sites ft_site,

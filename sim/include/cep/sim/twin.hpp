@@ -44,7 +44,9 @@ class Twin final : public RobotInterface {
  public:
   /// Builds and compiles the models. Throws InvalidArgument for a scenario the twin cannot run
   /// (physics rate not an integer multiple of the sample rate, fewer than 2 waypoints, an
-  /// interaction on a body the model lacks) and ModelError if MuJoCo rejects the model.
+  /// interaction on a body the model lacks, a dummy that overlaps the arm at t = 0: the message
+  /// names the dummy's body and geom, the arm's, and the depth [mm]) and ModelError if MuJoCo
+  /// rejects the model.
   explicit Twin(const Scenario& scenario);
   ~Twin() override;
   Twin(const Twin&) = delete;
