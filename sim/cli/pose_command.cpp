@@ -172,8 +172,7 @@ int runClearance(const PoseOptions& o) {
             << toShortest(o.range_m) << " m, closest first:\n";
   for (const BodyClearance& c : pairs) {
     char line[256];
-    std::snprintf(line, sizeof(line), "  %-12s %-16s %9.4f m", c.arm_body.c_str(), c.world_body.c_str(),
-                  c.distance_m);
+    std::snprintf(line, sizeof(line), "  %-12s %-16s %9.4f m", c.arm_body.c_str(), c.world_body.c_str(), c.distance_m);
     std::cout << line;
     if (o.at_q.empty() && o.at_t < 0.0) std::cout << " at t = " << fixed(c.t_s, 2) << " s";
     std::cout << (c.distance_m < 0.0 ? "  OVERLAP" : "") << " (" << c.arm_geom << ", " << c.world_geom << ")\n";
@@ -192,10 +191,10 @@ void addPoseCommand(CLI::App& app, PoseOptions& o) {
   o.ik = o.pose->add_subcommand("ik", "Inverse kinematics: joint angles that put the tool tip at X Y Z [m]");
   o.ik->add_option("position", o.position, "Tool tip x y z [m] in the base frame")->required()->expected(3);
   o.ik->add_option("--quat", o.quat, "Tool orientation as a quaternion w x y z (default: any)")->expected(4);
-  o.ik->add_option("--start", o.start, "Joint angles to start from and stay near [rad] (default: kHomeQ)")
-      ->expected(7);
+  o.ik->add_option("--start", o.start, "Joint angles to start from and stay near [rad] (default: kHomeQ)")->expected(7);
   for (CLI::App* sub : {o.fk, o.ik}) {
-    auto* length = sub->add_option("--tool-length", o.tool_length_m, "Flange to tool tip [m] (default 0.12, the stylus)");
+    auto* length =
+        sub->add_option("--tool-length", o.tool_length_m, "Flange to tool tip [m] (default 0.12, the stylus)");
     sub->add_option("--scenario", o.tool_scenario, "Take the tool from this scenario JSON")
         ->check(CLI::ExistingFile)
         ->excludes(length);

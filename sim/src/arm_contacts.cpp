@@ -31,8 +31,7 @@ std::vector<GeomOwner> geomOwners(const mjModel* m) {
   return owners;
 }
 
-std::vector<GeomGap> armWorldGaps(const mjModel* m, const mjData* d, const std::vector<GeomOwner>& owners) {
-  (void)m;
+std::vector<GeomGap> armWorldGaps(const mjData* d, const std::vector<GeomOwner>& owners) {
   std::map<std::pair<int, int>, double> closest;
   for (int c = 0; c < d->ncon; ++c) {
     const mjContact& con = d->contact[c];
@@ -40,8 +39,8 @@ std::vector<GeomGap> armWorldGaps(const mjModel* m, const mjData* d, const std::
     const GeomOwner o2 = owners[static_cast<std::size_t>(con.geom2)];
     if ((o1 == GeomOwner::kRobot) == (o2 == GeomOwner::kRobot)) continue;
     if (o1 == GeomOwner::kOther || o2 == GeomOwner::kOther) continue;
-    const std::pair<int, int> key = o1 == GeomOwner::kRobot ? std::pair{con.geom1, con.geom2}
-                                                            : std::pair{con.geom2, con.geom1};
+    const std::pair<int, int> key =
+        o1 == GeomOwner::kRobot ? std::pair{con.geom1, con.geom2} : std::pair{con.geom2, con.geom1};
     const auto [it, fresh] = closest.emplace(key, con.dist);
     if (!fresh) it->second = std::min(it->second, static_cast<double>(con.dist));
   }
@@ -52,7 +51,7 @@ std::vector<GeomGap> armWorldGaps(const mjModel* m, const mjData* d, const std::
 
 void refuseDummyOverlap(const mjModel* m, const mjData* d, const std::vector<GeomOwner>& owners) {
   const GeomGap* deepest = nullptr;
-  const std::vector<GeomGap> gaps = armWorldGaps(m, d, owners);
+  const std::vector<GeomGap> gaps = armWorldGaps(d, owners);
   for (const GeomGap& g : gaps) {
     if (owners[static_cast<std::size_t>(g.world_geom)] != GeomOwner::kDummy || !(g.distance_m < 0.0)) continue;
     if (deepest == nullptr || g.distance_m < deepest->distance_m) deepest = &g;

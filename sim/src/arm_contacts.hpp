@@ -27,7 +27,7 @@ struct GeomGap {
 
 /// The smallest distance of every (arm geom, world geom) pair among the contacts in `d` (those
 /// MuJoCo's collision detection found: closer than the geoms' margin).
-std::vector<GeomGap> armWorldGaps(const mjModel* m, const mjData* d, const std::vector<GeomOwner>& owners);
+std::vector<GeomGap> armWorldGaps(const mjData* d, const std::vector<GeomOwner>& owners);
 
 /// Throws InvalidArgument naming the dummy's body and geom, the arm's, and the penetration [mm]
 /// when a contact in `d` has a dummy geom inside an arm geom (the scenario's initial pose).

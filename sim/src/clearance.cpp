@@ -8,11 +8,11 @@
 #include <memory>
 #include <utility>
 
+#include "arm_contacts.hpp"
 #include "cep/core/error.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/sim/mjcf_builder.hpp"
 #include "cep/sim/trajectory.hpp"
-#include "arm_contacts.hpp"
 
 namespace cep::sim {
 namespace {
@@ -48,13 +48,16 @@ class ClearanceProbe {
     mj_kinematics(m, d);
     mj_collision(m, d);
     std::map<std::pair<int, int>, BodyClearance> by_body;
-    for (const GeomGap& g : armWorldGaps(m, d, owners_)) {
+    for (const GeomGap& g : armWorldGaps(d, owners_)) {
       const std::pair<int, int> key{m->geom_bodyid[g.arm_geom], m->geom_bodyid[g.world_geom]};
       const auto it = by_body.find(key);
       if (it != by_body.end() && it->second.distance_m <= g.distance_m) continue;
-      by_body[key] = {mujocoName(m, mjOBJ_BODY, key.first), mujocoName(m, mjOBJ_BODY, key.second),
-                      mujocoName(m, mjOBJ_GEOM, g.arm_geom), mujocoName(m, mjOBJ_GEOM, g.world_geom),
-                      g.distance_m, 0.0};
+      by_body[key] = {mujocoName(m, mjOBJ_BODY, key.first),
+                      mujocoName(m, mjOBJ_BODY, key.second),
+                      mujocoName(m, mjOBJ_GEOM, g.arm_geom),
+                      mujocoName(m, mjOBJ_GEOM, g.world_geom),
+                      g.distance_m,
+                      0.0};
     }
     std::vector<BodyClearance> out;
     for (auto& [key, c] : by_body) out.push_back(std::move(c));

@@ -197,7 +197,6 @@ std::vector<DatasetRecording> toRecordings(const std::vector<Plan>& plans) {
   return out;
 }
 
-
 }  // namespace
 
 std::string datasetName(DatasetKind kind) {

@@ -281,8 +281,8 @@ Interaction handInteraction(ControlDraws& draws, InteractionType t, const HandWi
   const std::string body = win.pause
                                ? std::string(kGrabBodies[draws.grab_counter++ % kGrabBodies.size()])
                                : std::string(kInteractionBodies[draws.body_counter++ % kInteractionBodies.size()]);
-  const double start = win.pause ? win.span.first + draws.rng.uniform(0.05, 0.25)
-                                 : win.span.first + draws.rng.uniform(0.0, 0.25 * len);
+  const double start =
+      win.pause ? win.span.first + draws.rng.uniform(0.05, 0.25) : win.span.first + draws.rng.uniform(0.0, 0.25 * len);
   const double max_len = win.span.second - (win.pause ? 0.05 : 0.0) - start;
   Interaction i = randomInteraction(draws.rng, t, body, std::round(start * 100) / 100, max_len);
   i.duration_s = std::round(std::min(i.duration_s, max_len) * 100) / 100;

@@ -67,11 +67,11 @@ Vec3 hitPoint(const CollisionDesign& d, const Joints& q) {
 // The motion through the contact pose: q(l) = qc + dq * l (a straight joint-space line; for a
 // linear move its tangent at the contact, l in metres of tool travel).
 struct CollisionMotion {
-  Joints qc{};      // the contact pose
-  Joints dq{};      // joint direction per unit l
-  Vec3 hp{};        // the hit point at the contact pose [m]
-  Vec3 u{};         // unit direction of the hit point's motion
-  double g = 0.0;   // metres of hit-point travel per unit l
+  Joints qc{};     // the contact pose
+  Joints dq{};     // joint direction per unit l
+  Vec3 hp{};       // the hit point at the contact pose [m]
+  Vec3 u{};        // unit direction of the hit point's motion
+  double g = 0.0;  // metres of hit-point travel per unit l
   Joints at(double l) const {
     Joints q = qc;
     for (std::size_t j = 0; j < kJointCount; ++j) q[j] += dq[j] * l;

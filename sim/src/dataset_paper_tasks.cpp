@@ -88,7 +88,7 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
   p.s = base(name, name, RecordingKind::kTaskContact, seed);
   p.group = "task_contact/slide";
   Path path(kHomeQ);
-  Rng tilts(mix(seed ^ 0x7117'0002ULL));  // tool tilts from their own generator
+  Rng tilts(mix(seed ^ 0x7117'0002ULL));       // tool tilts from their own generator
   Rng swings(mix(seed ^ 0x54170002'0000ULL));  // elbow swings from their own generator
   for (int k = 0; k < n; ++k) {
     const double swing = varied ? swings.uniform(-0.6, 0.6) : 0.0;  // joint 3, the elbow out of the plane
@@ -106,8 +106,8 @@ Plan slideTask(Rng& rng, const std::string& name, std::uint64_t seed, int n, boo
              std::hypot(x - dx * 0.06, y - dy * 0.06) < 0.42 || std::hypot(x - dx * 0.06, y - dy * 0.06) > 0.7);
     const double depth = varied ? rng.uniform(0.0015, 0.01) : rng.uniform(0.004, 0.008);
     const double yaw = varied ? rng.uniform(-2.5, 2.5) : 0.0;  // tool orientation, as for presses
-    const double closest = std::min({std::hypot(x, y), std::hypot(x + dx * len, y + dy * len),
-                                     std::hypot(x - dx * 0.06, y - dy * 0.06)});
+    const double closest =
+        std::min({std::hypot(x, y), std::hypot(x + dx * len, y + dy * len), std::hypot(x - dx * 0.06, y - dy * 0.06)});
     const double tilt = varied ? taskTilt(tilts, closest) : 0.0;
     // Varying pressure along the stroke: each quarter ends 1.5-10 mm below the top.
     auto depthAt = [&](int s) { return varied && s > 0 ? rng.uniform(0.0015, 0.01) : depth; };
@@ -146,7 +146,7 @@ Plan pushTask(Rng& rng, const std::string& name, std::uint64_t seed) {
   p.s = base(name, name, RecordingKind::kTaskContact, seed);
   p.group = "task_contact/push";
   Path path(kHomeQ);
-  Rng tilts(mix(seed ^ 0x7117'0003ULL));  // tool tilts from their own generator
+  Rng tilts(mix(seed ^ 0x7117'0003ULL));       // tool tilts from their own generator
   Rng swings(mix(seed ^ 0x54170003'0000ULL));  // elbow swings from their own generator
   const std::array<Vec3, 3> spots{{{0.53, 0.22, 0}, {0.6, 0.0, 0}, {0.53, -0.22, 0}}};
   for (std::size_t k = 0; k < spots.size(); ++k) {
@@ -241,6 +241,5 @@ void paperTasks(Rng& rng, std::uint64_t seed, std::vector<Plan>& out) {
     out.push_back(taskReferenceOf(p, mix(p.s.seed + 1)));
   }
 }
-
 
 }  // namespace cep::sim::planning

@@ -111,7 +111,9 @@ DatasetManifest writeManifest(DatasetKind kind, const std::vector<DatasetRecordi
     const bool task_reference = e.role == kReferenceRole && e.kind != RecordingKind::kFreeAir;
     nlohmann::ordered_json& c = counts[task_reference ? "task_reference" : kind_name];
     if (c.is_null()) {
-      c = {{"recordings", 0}, {"contacts", 0}, {std::string(toString(Split::kTrain)), 0},
+      c = {{"recordings", 0},
+           {"contacts", 0},
+           {std::string(toString(Split::kTrain)), 0},
            {std::string(toString(Split::kTest)), 0}};
     }
     c["recordings"] = c["recordings"].get<std::size_t>() + 1;

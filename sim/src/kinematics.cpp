@@ -372,7 +372,7 @@ IkSolution solveToolPose(const Vec3& position, const std::optional<Quat>& orient
   }
   requireInReach(g);
   const std::vector<Joints> starts = ikStarts(g, start);
-  std::optional<IkRun> best;    // converged, nearest the caller's start
+  std::optional<IkRun> best;     // converged, nearest the caller's start
   std::optional<IkRun> closest;  // smallest error, converged or not
   for (const Joints& s : starts) {
     const IkRun run = descend(g, s, true);

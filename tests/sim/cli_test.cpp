@@ -94,8 +94,8 @@ TEST_F(SimCli, RunAcceptsADummyThatComesCloseWithoutTouching) {
 
 TEST_F(SimCli, RunPrintsWhenEachContactStartsAndEnds) {
   const fs::path out = dir_ / "push.csv";
-  const test::CliRun r = sim("run " + std::string(CEP_SOURCE_DIR) + "/sim/scenarios/control_push.json --out " +
-                             out.string());
+  const test::CliRun r =
+      sim("run " + std::string(CEP_SOURCE_DIR) + "/sim/scenarios/control_push.json --out " + out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::vector<std::string> lines = linesOf(r.out);
   const std::vector<ContactEpisode> episodes = contactEpisodes(readRecordingCsv(out));

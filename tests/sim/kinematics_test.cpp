@@ -148,7 +148,9 @@ TEST(SolveToolPose, RefusesUnreachablePosesAndJointLimitViolations) {
   const std::string behind = messageOf([] { solveToolPose({-0.3, 0.0, 0.2}, Quat{0, 0, 1, 0}, 0.12); });
   EXPECT_NE(behind.find("beyond its limit"), std::string::npos) << behind;
   EXPECT_NE(messageOf([] { solveToolPose({0.5, NAN, 0.2}, std::nullopt, 0.12); }).find("finite"), std::string::npos);
-  EXPECT_NE(messageOf([] { solveToolPose({0.5, 0.0, 0.2}, Quat{0, 0, 0, 0}, 0.12); }).find("non-zero quaternion"),
+  EXPECT_NE(messageOf([] {
+              solveToolPose({0.5, 0.0, 0.2}, Quat{0, 0, 0, 0}, 0.12);
+            }).find("non-zero quaternion"),
             std::string::npos);
 }
 

@@ -54,8 +54,8 @@ Joints toolDownSwung(double x, double y, double z, double yaw, double tool_lengt
 
 /// A solution of solveToolPose.
 struct IkSolution {
-  Joints q{};                       ///< joint angles [rad], each within kJointLimitRad
-  double position_error_m = 0.0;    ///< |tip - goal| [m]
+  Joints q{};                          ///< joint angles [rad], each within kJointLimitRad
+  double position_error_m = 0.0;       ///< |tip - goal| [m]
   double orientation_error_rad = 0.0;  ///< angle between the tool's and the goal orientation [rad] (0 without one)
 };
 
