@@ -5,9 +5,17 @@ add_library(cep_sim STATIC
   src/mjcf_builder.cpp
   src/controller.cpp
   src/sensing.cpp
+  src/arm_contacts.cpp
+  src/clearance.cpp
   src/twin.cpp
   src/recording_plot.cpp
+  src/kinematics.cpp
   src/dataset.cpp
+  src/dataset_paper.cpp
+  src/dataset_paper_collisions.cpp
+  src/dataset_paper_tasks.cpp
+  src/dataset_painting.cpp
+  src/dataset_writer.cpp
 )
 add_library(cep::sim ALIAS cep_sim)
 # No fused multiply-add contraction in the twin: with -march=native the compiler would contract
@@ -20,8 +28,9 @@ target_link_libraries(cep_sim
   PUBLIC cep::core
   PRIVATE cep::io mujoco::mujoco Eigen3::Eigen nlohmann_json::nlohmann_json cep::build_flags)
 
-# cep-sim: run scenarios, build datasets, plot recordings.
+# cep-sim: run scenarios, build datasets, plot recordings, the arm's kinematics (pose).
 add_executable(cep-sim
   cli/main.cpp
+  cli/pose_command.cpp
 )
-target_link_libraries(cep-sim PRIVATE cep::sim cep::core cep::io CLI11::CLI11 cep::build_flags)
+target_link_libraries(cep-sim PRIVATE cep::sim cep::core cep::io CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)

@@ -36,11 +36,11 @@ std::map<std::string, KindCount> countByKind(const std::vector<DatasetRecording>
   std::map<std::string, KindCount> c;
   for (const DatasetRecording& r : plan) {
     // A reference with the task's contacts is the task's nominal run, not a contact recording.
-    const bool task_reference = r.role == "reference" && r.scenario.kind != "free_air";
-    KindCount& k = c[task_reference ? "task_reference" : r.scenario.kind];
+    const bool task_reference = r.scenario.role == kReferenceRole && r.scenario.kind != RecordingKind::kFreeAir;
+    KindCount& k = c[task_reference ? "task_reference" : std::string(toString(r.scenario.kind))];
     ++k.recordings;
     k.contacts += r.contacts;
-    (r.split == "train" ? k.train : k.test) += 1;
+    (r.split == Split::kTrain ? k.train : k.test) += 1;
   }
   return c;
 }
@@ -116,7 +116,7 @@ TEST(DatasetPlan, PaintingHasTwentyTrialsPerContactTypeAndOneReference) {
   for (const DatasetRecording& r : plan) {
     EXPECT_EQ(r.scenario.task, "painting");
     EXPECT_EQ(r.scenario.robot_params.tool.kind, ToolKind::kRoller);
-    if (r.scenario.kind != "free_air" && r.role.empty()) {
+    if (r.scenario.kind != RecordingKind::kFreeAir && r.scenario.role.empty()) {
       EXPECT_EQ(r.scenario.reference, "painting_reference");
       EXPECT_GE(r.contacts, 2U) << r.scenario.name;  // two strokes at least
     }
@@ -159,11 +159,11 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
     for (const DatasetRecording& r : plan) by_name[r.scenario.name] = &r;
     std::size_t task_references = 0;
     for (const DatasetRecording& r : plan) {
-      if (r.scenario.kind == "free_air" || !r.role.empty()) {
+      if (r.scenario.kind == RecordingKind::kFreeAir || !r.scenario.role.empty()) {
         EXPECT_TRUE(r.scenario.interactions.empty()) << r.scenario.name;
         EXPECT_FALSE(r.scenario.dummy.enabled) << r.scenario.name;
         EXPECT_TRUE(r.scenario.reference.empty()) << r.scenario.name;
-        if (r.scenario.kind == "free_air") {
+        if (r.scenario.kind == RecordingKind::kFreeAir) {
           EXPECT_TRUE(r.scenario.boxes.empty()) << r.scenario.name;
         }
         continue;
@@ -171,19 +171,19 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
       ASSERT_TRUE(by_name.count(r.scenario.reference) != 0) << r.scenario.name << " -> " << r.scenario.reference;
       const DatasetRecording& ref_rec = *by_name[r.scenario.reference];
       const Scenario& ref = ref_rec.scenario;
-      EXPECT_EQ(ref_rec.role, "reference");
+      EXPECT_EQ(ref_rec.scenario.role, kReferenceRole);
       EXPECT_NE(ref.seed, r.scenario.seed);
       EXPECT_NE(r.scenario.model_seed, 0U) << r.scenario.name;
       EXPECT_EQ(ref.model_seed, r.scenario.model_seed) << r.scenario.name;
       // Every painting trial paints (its strokes are task contacts), so its reference is the task's.
       const bool task =
-          kind == DatasetKind::kPainting || r.scenario.kind == "task_contact" || r.scenario.kind == "mixed";
+          kind == DatasetKind::kPainting || r.scenario.kind == RecordingKind::kTaskContact || r.scenario.kind == RecordingKind::kMixed;
       if (!task) {
-        EXPECT_EQ(ref.kind, "free_air") << r.scenario.name;
+        EXPECT_EQ(ref.kind, RecordingKind::kFreeAir) << r.scenario.name;
         EXPECT_LT(ref.table.center_m[2], -0.05) << r.scenario.name;  // lowered out of reach
       } else {
         ++task_references;
-        EXPECT_EQ(ref.kind, "task_contact") << r.scenario.name;
+        EXPECT_EQ(ref.kind, RecordingKind::kTaskContact) << r.scenario.name;
         EXPECT_GE(ref_rec.contacts, 2U) << r.scenario.name;
         EXPECT_NEAR(ref.table.center_m[2], r.scenario.table.center_m[2], 0.0002 + 1e-12) << r.scenario.name;
         EXPECT_NEAR(ref.table.friction, r.scenario.table.friction, 0.05 * r.scenario.table.friction + 1e-12);
@@ -211,19 +211,18 @@ TEST(DatasetPlan, EveryContactRecordingHasAReferenceOfTheSameTrajectoryAndRobot)
   }
 }
 
-// Task contacts are made with the tool tilted up to 0.25 rad from the vertical (joint 6 off the
-// straight-down pose pi - q2 - q4), both ways across the set, the elbow within 2.0 rad.
-// Task tools are tilted up to 0.25 rad from the vertical, towards or away from the base, and the
-// elbow is swung out of the vertical plane through the base by up to 0.6 rad (joint 3) as a person
-// teaching a 7-DoF arm leaves it. Checked with MuJoCo's own kinematics, not the planner's: at
-// every task waypoint the tool points down and its axis leans only within the vertical plane
-// through the base axis and the tool tip. Before session 8 the elbow was always in that plane
-// (joint 3 at 0), so a press straight down loaded neither joint 1 nor joint 3.
+// Task tools are tilted up to 0.25 rad from the vertical (joint 6 off the straight-down pose
+// pi - q2 - q4), towards or away from the base, both ways across the set, the elbow within
+// 2.0 rad; and the elbow is swung out of the vertical plane through the base by up to 0.6 rad
+// (joint 3) as a person teaching a 7-DoF arm leaves it, so that a press straight down loads
+// joints 1 and 3 too. Checked with MuJoCo's own kinematics, not the planner's: at every task
+// waypoint the tool points down and its axis leans only within the vertical plane through the
+// base axis and the tool tip.
 TEST(DatasetPlan, TaskToolsAreTiltedInTheirPlaneAndTheElbowSwungBothWays) {
   double lowest_tilt = 0.0, highest_tilt = 0.0, lowest_swing = 0.0, highest_swing = 0.0;
   std::size_t checked = 0;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, {})) {
-    if (r.group.rfind("task_contact/", 0) != 0 || r.role == "reference") continue;
+    if (r.group.rfind("task_contact/", 0) != 0 || r.scenario.role == kReferenceRole) continue;
     for (const Waypoint& w : r.scenario.trajectory) {
       if (w.q_rad == kHomeQ) continue;
       EXPECT_LE(w.q_rad[3], 2.0 + 1e-9) << r.scenario.name << " t = " << w.t_s;
@@ -294,17 +293,15 @@ void runGroup(const std::string& group, std::initializer_list<std::uint64_t> see
     DatasetOptions o;
     o.seed = seed;
     for (const DatasetRecording& r : datasetPlan(DatasetKind::kPaper, o)) {
-      if (r.group == group && r.role != "reference") f(seed, r, runScenario(r.scenario));
+      if (r.group == group && r.scenario.role != kReferenceRole) f(seed, r, runScenario(r.scenario));
     }
   }
 }
 
 // Box pushes, run in the twin: each touches only its box (three events of a light push, no
 // landing on a box that an earlier push moved), and side boxes are pushed sideways too, which
-// loads the vertical base joint as a hand's push does. Before session 7 every push was within
-// 29 degrees of away from the base, and the tool landed 11 cm from the box's centre whatever the
-// direction, so a diagonal landing could clip the box's edge: seed 3's push_01 recorded a fourth,
-// 86 N event.
+// loads the vertical base joint as a hand's push does. Seed 3's push_01 lands diagonally next
+// to its box: the tool must clear the box's edge there (no fourth, heavy event).
 TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
   std::size_t sideways = 0, events = 0;
   runGroup("task_contact/push", {3, 19}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
@@ -336,8 +333,8 @@ TEST(DatasetRun, BoxPushesTouchOnlyTheirBoxAndGoSidewaysToo) {
 
 // A mixed recording's hand joins a task contact that is under way: the event begins as the
 // task's, with at least 0.5 s of task_contact before the hand's control_contact, so the verdict
-// at onset + 300 ms is about the task. Before session 7 the hand came at the touch (mixed_02)
-// or before it (mixed_01), so the "task" event was a person's from its start.
+// at onset + 300 ms is about the task (a hand at or before the touch would make the "task"
+// event a person's from its start).
 TEST(DatasetRun, MixedRecordingsHandJoinsATaskContactUnderWay) {
   std::size_t joined = 0;
   runGroup("mixed", {19, 7}, [&](std::uint64_t seed, const DatasetRecording& r, const Recording& rec) {
@@ -368,8 +365,7 @@ const DatasetRecording* byName(const std::vector<DatasetRecording>& plan, const 
 }
 
 // Painting trials replay the reference's taught strokes; only the world differs, as on another
-// run: the bolted table's top within ±0.2 mm. Before session 8 each trial was commanded 4-8 mm
-// into the table against the reference's 6 mm.
+// run: the bolted table's top within ±0.2 mm, the commanded press depth the reference's.
 TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
   const DatasetRecording* ref = byName(plan, "painting_reference");
@@ -395,8 +391,7 @@ TEST(DatasetPlan, PaintingTrialsReplayTheReferenceStrokesOnTheTableAsItWas) {
 
 // The paint roller rolls along its strokes: its sleeve turns on a free axle across the stroke,
 // so the table's tangential force on it is the bearing's and the rolling resistance, a few % of
-// the press force. Before session 8 the sleeve was fixed to the tool and the strokes ran at
-// 20-30 degrees to its rolling direction: the roller was dragged, at 34-41 % of the press force.
+// the press force (a roller dragged with sliding friction would see a third of it and more).
 TEST(DatasetRun, PaintRollerRollsAlongItsStrokes) {
   const std::vector<DatasetRecording> plan = datasetPlan(DatasetKind::kPainting, {});
   const DatasetRecording* ref = byName(plan, "painting_reference");
@@ -423,10 +418,10 @@ TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
     std::map<std::string, std::set<std::string>> sides;
     std::map<std::string, int> balance;  // train - test among non-reference recordings, per kind
     for (const DatasetRecording& r : plan) {
-      ASSERT_TRUE(r.split == "train" || r.split == "test") << r.split;
+      ASSERT_TRUE(r.split == Split::kTrain || r.split == Split::kTest) << toString(r.split);
       if (r.group == "reference") continue;
-      sides[r.group].insert(r.split);
-      balance[r.scenario.kind] += r.split == "train" ? 1 : -1;
+      sides[r.group].insert(std::string(toString(r.split)));
+      balance[std::string(toString(r.scenario.kind))] += r.split == Split::kTrain ? 1 : -1;
     }
     for (const auto& [group, s] : sides) {
       if (group == "free_air" && kind == DatasetKind::kPainting) continue;  // a single reference
@@ -437,10 +432,10 @@ TEST(DatasetPlan, SplitIsHalfHalfWithEveryMotionTypeOnBothSides) {
   // Painting: every control variant (trial % 4) and both collision places (trial % 2) on both sides.
   std::map<std::string, std::set<std::string>> variant;
   for (const DatasetRecording& r : datasetPlan(DatasetKind::kPainting, {})) {
-    if (r.scenario.kind == "free_air" || !r.role.empty()) continue;
+    if (r.scenario.kind == RecordingKind::kFreeAir || !r.scenario.role.empty()) continue;
     const int trial = std::stoi(r.scenario.name.substr(r.scenario.name.size() - 2)) - 1;
-    const int v = r.scenario.kind == "control_contact" ? trial % 4 : trial % 2;
-    variant[r.scenario.kind + std::to_string(v)].insert(r.split);
+    const int v = r.scenario.kind == RecordingKind::kControlContact ? trial % 4 : trial % 2;
+    variant[std::string(toString(r.scenario.kind)) + std::to_string(v)].insert(std::string(toString(r.split)));
   }
   for (const auto& [v, s] : variant) EXPECT_EQ(s.size(), 2U) << v;
 }
@@ -505,32 +500,32 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
   EXPECT_EQ(m.name, "paper");
   const auto plan = datasetPlan(DatasetKind::kPaper, o);
   ASSERT_EQ(m.recordings.size(), plan.size());
-  std::set<std::string> kinds;
+  std::set<RecordingKind> kinds;
   for (const DatasetEntry& e : m.recordings) {
     const Recording rec = cep::io::readRecordingFile(dir / e.file);
     ASSERT_FALSE(rec.events.empty()) << e.file;
     const int events = *std::max_element(rec.events.begin(), rec.events.end());
     EXPECT_EQ(static_cast<std::size_t>(events), e.contacts) << e.file;
-    EXPECT_EQ(rec.meta("kind").value_or(""), e.kind);
+    EXPECT_EQ(rec.meta("kind").value_or(""), toString(e.kind));
     EXPECT_EQ(rec.meta("task").value_or(""), e.task);
     EXPECT_EQ(rec.meta("reference").value_or(""), e.reference);
     EXPECT_EQ(rec.meta("seed").value_or(""), std::to_string(e.seed));
     EXPECT_EQ(rec.meta("role").value_or(""), e.role);
     // Human interactions: every event of a control or collision recording, none of a task's own.
     const std::string interactions = rec.meta("interactions").value_or("?");
-    if (e.kind == "control_contact" || e.kind == "collision") {
+    if (e.kind == RecordingKind::kControlContact || e.kind == RecordingKind::kCollision) {
       EXPECT_EQ(interactions, std::to_string(events)) << e.file;
     }
-    if (e.kind == "task_contact" || e.kind == "free_air") {
+    if (e.kind == RecordingKind::kTaskContact || e.kind == RecordingKind::kFreeAir) {
       EXPECT_EQ(interactions, "0") << e.file;
     }
-    if (e.kind == "mixed") {
+    if (e.kind == RecordingKind::kMixed) {
       EXPECT_EQ(interactions, "2") << e.file;  // a hand during a task contact, a push in free air
     }
-    if (e.kind == "free_air") {
+    if (e.kind == RecordingKind::kFreeAir) {
       EXPECT_EQ(events, 0);
     }
-    if (e.kind == "free_air" && e.file.find("_ref.csv") == std::string::npos) {
+    if (e.kind == RecordingKind::kFreeAir && e.file.find("_ref.csv") == std::string::npos) {
       // A free-air motion (not a reference with the table lowered): the tool tip stays above the table.
       EXPECT_EQ(events, 0);
       for (const Frame& f : rec.frames) ASSERT_GT(f.p[2], 0.02) << e.file << " t = " << f.t;
@@ -544,7 +539,7 @@ TEST(BuildDataset, RecordsTheIntendedContactsAndAConsistentManifest) {
   ASSERT_EQ(j["recordings"].size(), m.recordings.size());
   for (std::size_t i = 0; i < m.recordings.size(); ++i) {
     EXPECT_EQ(j["recordings"][i]["file"], m.recordings[i].file);
-    EXPECT_EQ(j["recordings"][i]["split"], m.recordings[i].split);
+    EXPECT_EQ(j["recordings"][i]["split"], std::string(toString(m.recordings[i].split)));
     EXPECT_EQ(j["recordings"][i]["contacts"], m.recordings[i].contacts);
   }
   std::size_t files = 0;
