@@ -20,6 +20,21 @@ std::string shortSql(std::string_view sql) {
 
 }  // namespace
 
+void throwFor(int rc, const std::string& message) {
+  switch (rc & 0xff) {  // the primary result code of an extended one
+    case SQLITE_BUSY:
+    case SQLITE_LOCKED:
+      throw StorageError(message, StorageError::Cause::kBusy);
+    case SQLITE_FULL:
+      throw StorageError(message, StorageError::Cause::kFull);
+    case SQLITE_CORRUPT:
+    case SQLITE_NOTADB:
+      throw DataCorruptionError(message);
+    default:
+      throw StorageError(message, StorageError::Cause::kFailure);
+  }
+}
+
 // ---- Database -------------------------------------------------------------------------------
 
 Database::Database(const std::string& path) {
@@ -30,7 +45,7 @@ Database::Database(const std::string& path) {
     const std::string msg = db_ != nullptr ? sqlite3_errmsg(db_) : sqlite3_errstr(rc);
     sqlite3_close_v2(db_);
     db_ = nullptr;
-    throw RegistryError("sqlite: open '" + path + "': " + msg);
+    throwFor(rc, "sqlite: open '" + path + "': " + msg);
   }
   sqlite3_extended_result_codes(db_, 1);
 }
@@ -58,7 +73,7 @@ void Database::exec(std::string_view sql) {
   if (rc != SQLITE_OK) {
     const std::string msg = err != nullptr ? err : sqlite3_errstr(rc);
     sqlite3_free(err);
-    throw RegistryError("sqlite: exec \"" + shortSql(sql) + "\": " + msg);
+    throwFor(rc, "sqlite: exec \"" + shortSql(sql) + "\": " + msg);
   }
 }
 
@@ -94,7 +109,7 @@ std::string Database::errorMessage() const {
 void Database::fail(int rc, std::string_view operation) const {
   std::string msg = errorMessage();
   if (msg == "not an error") msg = sqlite3_errstr(rc);
-  throw RegistryError("sqlite: " + std::string(operation) + ": " + msg);
+  throwFor(rc, "sqlite: " + std::string(operation) + ": " + msg);
 }
 
 // ---- Statement ------------------------------------------------------------------------------
@@ -158,7 +173,7 @@ bool Statement::step() {
   // Reset so the statement can be reused; the error message stays on the connection.
   std::string msg = db_->errorMessage();
   sqlite3_reset(stmt_);
-  throw RegistryError("sqlite: step \"" + shortSql(sql_) + "\": " + msg);
+  throwFor(rc, "sqlite: step \"" + shortSql(sql_) + "\": " + msg);
 }
 
 void Statement::run() {

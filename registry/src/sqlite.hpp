@@ -1,8 +1,9 @@
 #pragma once
 /// @file
 /// A small private RAII wrapper of the SQLite C API for the registry: a connection, a prepared
-/// statement and a transaction. Every failure throws cep::registry::RegistryError whose
-/// message names the operation (and the SQL) and carries sqlite3_errmsg().
+/// statement and a transaction. Every SQLite failure throws the RegistryError subclass its result
+/// code calls for (throwFor()), whose message names the operation (and the SQL) and carries
+/// sqlite3_errmsg().
 /// Not thread-safe: the Registry serialises its use of one connection with a mutex.
 
 #include <cstdint>
@@ -16,6 +17,11 @@ struct sqlite3;
 struct sqlite3_stmt;
 
 namespace cep::registry::sqlite {
+
+/// Throws the error for SQLite result code `rc` (extended codes allowed) with `message`:
+/// StorageError kBusy for SQLITE_BUSY and SQLITE_LOCKED, kFull for SQLITE_FULL,
+/// DataCorruptionError for SQLITE_CORRUPT and SQLITE_NOTADB, StorageError kFailure otherwise.
+[[noreturn]] void throwFor(int rc, const std::string& message);
 
 /// One connection (sqlite3*). Closed in the destructor.
 class Database {
@@ -43,7 +49,7 @@ class Database {
   int changes() const noexcept;
   /// sqlite3_errmsg of the connection.
   std::string errorMessage() const;
-  /// Throws RegistryError("sqlite: <operation>: <errmsg>") for result code `rc`.
+  /// Throws throwFor(rc, "sqlite: <operation>: <errmsg>").
   [[noreturn]] void fail(int rc, std::string_view operation) const;
 
  private:

@@ -311,12 +311,12 @@ TEST(RegistryMigration, Version1DatabaseIsMigratedWithItsDataIntact) {
 
   {
     Registry r(path);
-    EXPECT_EQ(r.schemaVersion(), 2);
+    EXPECT_EQ(r.schemaVersion(), Registry::kSchemaVersion);
     EXPECT_EQ(r.checkIntegrity(), "");
     const auto rec = r.recording(1);
     ASSERT_TRUE(rec);
     EXPECT_EQ(rec->name, "fa");
-    EXPECT_EQ(rec->split, "train");
+    EXPECT_EQ(rec->split, Split::kTrain);
     EXPECT_EQ(r.recordingContent(1), csv);
     EXPECT_EQ(r.loadRecording(1).frames.size(), 10U);
     EXPECT_EQ(r.taskReference("pick"), 1);
@@ -386,16 +386,16 @@ TEST(Registry, MovedRegistryKeepsWorking) {
 TEST(RegistryRecordings, ImportsValidCsvWithMetadata) {
   Registry r(":memory:");
   const std::string csv = recordingCsv("free_air", 1);
-  const auto result = r.importRecording(csv, "fa", "train");
+  const auto result = r.importRecording(csv, "fa", Split::kTrain);
   EXPECT_FALSE(result.duplicate);
   const RecordingInfo& info = result.recording;
   EXPECT_GT(info.id, 0);
   EXPECT_EQ(info.name, "fa");
   EXPECT_EQ(info.robot, "r1");
   EXPECT_EQ(info.task, "pick");
-  EXPECT_EQ(info.kind, "free_air");
+  EXPECT_EQ(info.kind, RecordingKind::kFreeAir);
   EXPECT_EQ(info.reference, "fa");
-  EXPECT_EQ(info.split, "train");
+  EXPECT_EQ(info.split, Split::kTrain);
   EXPECT_EQ(info.contacts, 2);
   EXPECT_DOUBLE_EQ(info.sample_rate_hz, 100.0);
   EXPECT_EQ(info.channels, "tau1,tau2,fx");
@@ -427,7 +427,7 @@ TEST(RegistryRecordings, WithoutGroundTruthOrContacts) {
   EXPECT_EQ(info.contacts, -1);
   EXPECT_EQ(info.robot, "");
   EXPECT_DOUBLE_EQ(info.sample_rate_hz, 2.0);  // 1 / median step
-  EXPECT_EQ(info.split, "");
+  EXPECT_EQ(info.split, Split::kUnassigned);
 }
 
 TEST(RegistryRecordings, SameBytesAreADuplicate) {
@@ -443,7 +443,7 @@ TEST(RegistryRecordings, SameBytesAreADuplicate) {
 TEST(RegistryRecordings, SameNameWithOtherContentIsRejected) {
   Registry r(":memory:");
   r.importRecording(recordingCsv("free_air", 1), "fa");
-  const std::string msg = messageOf<InvalidArgument>([&] { r.importRecording(recordingCsv("free_air", 2), "fa"); });
+  const std::string msg = messageOf<AlreadyExistsError>([&] { r.importRecording(recordingCsv("free_air", 2), "fa"); });
   EXPECT_NE(msg.find("fa"), std::string::npos) << msg;
   EXPECT_EQ(r.listRecordings().size(), 1U);
   EXPECT_EQ(r.recordingContent(1), recordingCsv("free_air", 1));
@@ -479,12 +479,12 @@ TEST(RegistryRecordings, MalformedCsvIsRejectedWithTheReadersReasonAndNothingSto
   EXPECT_TRUE(r.listRecordings().empty());
 }
 
-TEST(RegistryRecordings, RejectsEmptyNameAndUnknownSplit) {
+TEST(RegistryRecordings, RejectsEmptyNameAndStoresTheSplit) {
   Registry r(":memory:");
   EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), ""), InvalidArgument);
-  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), "fa", "validation"), InvalidArgument);
   EXPECT_TRUE(r.listRecordings().empty());
-  EXPECT_EQ(r.importRecording(recordingCsv("free_air", 1), "fa", "test").recording.split, "test");
+  EXPECT_EQ(r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTest).recording.split, Split::kTest);
+  EXPECT_EQ(r.recording(1)->split, Split::kTest);
 }
 
 TEST(RegistryRecordings, ContentChecksumIsVerified) {
@@ -492,10 +492,10 @@ TEST(RegistryRecordings, ContentChecksumIsVerified) {
   const auto path = dir / "cep.db";
   Registry r(path);
   const auto id = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
-  rawSql(path, "UPDATE recordings SET content = X'00' || content WHERE id = " + std::to_string(id));
-  const std::string msg = messageOf<RegistryError>([&] { r.recordingContent(id); });
+  rawSql(path, "UPDATE recording_contents SET csv = X'00' || csv WHERE recording_id = " + std::to_string(id));
+  const std::string msg = messageOf<DataCorruptionError>([&] { r.recordingContent(id); });
   EXPECT_NE(msg.find("recording " + std::to_string(id)), std::string::npos) << msg;
-  EXPECT_THROW(r.loadRecording(id), RegistryError);
+  EXPECT_THROW(r.loadRecording(id), DataCorruptionError);
 }
 
 // ---- task references -----------------------------------------------------------------------
@@ -508,7 +508,7 @@ TEST(RegistryTaskReferences, MustBeAnExistingRecordingWithoutHumanContact) {
   const auto control = r.importRecording(recordingCsv("control_contact", 4), "cc").recording.id;
   const std::string msg = messageOf<InvalidArgument>([&] { r.setTaskReference("pick", control); });
   EXPECT_NE(msg.find("not free_air or task_contact"), std::string::npos) << msg;
-  EXPECT_THROW(r.setTaskReference("pick", 999), InvalidArgument);
+  EXPECT_THROW(r.setTaskReference("pick", 999), NotFoundError);
   EXPECT_FALSE(r.taskReference("pick"));
   r.setTaskReference("press", task_run);  // the task with its own contacts (thesis §2.2)
   EXPECT_EQ(r.taskReference("press"), task_run);
@@ -951,9 +951,9 @@ TEST(RegistryModels, ArtifactChecksumIsVerified) {
   Registry r(path);
   r.publishModel(newModel({}));
   r.publishModel(newModel({}));
-  rawSql(path, "UPDATE models SET artifact = X'616263' WHERE version = 2");
+  rawSql(path, "UPDATE model_blobs SET artifact = X'616263' WHERE version = 2");
   EXPECT_EQ(r.modelArtifact(1), "artifact-bytes");
-  const std::string msg = messageOf<RegistryError>([&] { r.modelArtifact(2); });
+  const std::string msg = messageOf<DataCorruptionError>([&] { r.modelArtifact(2); });
   EXPECT_NE(msg.find("version 2"), std::string::npos) << msg;
   EXPECT_NE(msg.find("sha256"), std::string::npos) << msg;
 }

@@ -102,9 +102,9 @@ TEST_F(TrainerCliTest, ImportStoresRecordingsWithManifestSplitsAndTaskReferences
     const auto all = db.listRecordings();
     ASSERT_EQ(all.size(), 8u);
     for (const auto& info : all) {
-      EXPECT_EQ(info.split, info.name.rfind("task_0", 0) == 0 ? "train" : "test") << info.name;
+      EXPECT_EQ(toString(info.split), info.name.rfind("task_0", 0) == 0 ? "train" : "test") << info.name;
       const bool free_air = info.name.find("_ref") != std::string::npos;
-      EXPECT_EQ(info.kind, free_air ? "free_air" : info.name.substr(7) == "task" ? "task_contact"
+      EXPECT_EQ(info.kind ? toString(*info.kind) : "", free_air ? "free_air" : info.name.substr(7) == "task" ? "task_contact"
                                                 : info.name.substr(7) == "control" ? "control_contact"
                                                                                     : "collision")
           << info.name;

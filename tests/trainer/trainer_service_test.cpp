@@ -650,7 +650,7 @@ TEST_F(TrainerServiceTest, RestartKeepsTheRegistryAndInterruptsTheKilledJob) {
   stream->Finish();
 }
 
-TEST_F(TrainerServiceTest, SigtermCancelsTheRunningJobAndExitsPromptly) {
+TEST_F(TrainerServiceTest, SigtermInterruptsTheRunningJobAndExitsPromptly) {
   Client& c = startServer();
   ASSERT_NO_FATAL_FAILURE(uploadTrainingSet(*c.trainer));
   std::int64_t slow = 0, queued = 0;
@@ -674,8 +674,11 @@ TEST_F(TrainerServiceTest, SigtermCancelsTheRunningJobAndExitsPromptly) {
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::UNAVAILABLE);
 
   registry::Registry reg(dir_ / "cep.db");
-  EXPECT_EQ(reg.job(slow)->state, registry::JobState::kCancelled);
+  // trainer.proto: a job the trainer's shutdown ends is interrupted, and its error says so.
+  EXPECT_EQ(reg.job(slow)->state, registry::JobState::kInterrupted);
+  EXPECT_EQ(reg.job(slow)->error, "interrupted: the trainer shut down");
   EXPECT_EQ(reg.job(queued)->state, registry::JobState::kInterrupted);
+  EXPECT_EQ(reg.job(queued)->error, "interrupted: the trainer shut down before the job started");
   EXPECT_TRUE(reg.listModels().empty());
   EXPECT_EQ(reg.checkIntegrity(), "");
 }

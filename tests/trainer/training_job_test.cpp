@@ -224,7 +224,7 @@ TEST(Train, CancelledJobThrowsJobCancelled) {
 class RegistryJob : public ::testing::Test {
  protected:
   void SetUp() override {
-    for (const auto& r : test::trainerCollection(3)) reg.importRecording(csvOf(r.recording), r.name, "train");
+    for (const auto& r : test::trainerCollection(3)) reg.importRecording(csvOf(r.recording), r.name, Split::kTrain);
   }
   std::int64_t job(const TrainingSpec& s) { return reg.createJob("train", toJson(s)); }
   registry::Registry reg{":memory:"};

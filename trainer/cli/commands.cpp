@@ -21,6 +21,7 @@
 #include "cep/core/error.hpp"
 #include "cep/core/evaluation.hpp"
 #include "cep/core/model_artifact.hpp"
+#include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
@@ -192,7 +193,9 @@ int runImport(const ImportOptions& o, std::ostream& out) {
       if (it != splits.end()) split = it->second;
     }
     try {
-      const auto r = reg.importRecording(readFile(f), name, split);
+      const std::optional<Split> parsed = parseSplit(split);
+      if (!parsed) throw InvalidArgument("split '" + quoteExcerpt(split) + "' is not train or test");
+      const auto r = reg.importRecording(readFile(f), name, *parsed);
       (r.duplicate ? duplicates : added) += 1;
     } catch (const Error& e) {
       ++rejected;
@@ -205,7 +208,7 @@ int runImport(const ImportOptions& o, std::ostream& out) {
   for (const auto& r : reg.listRecordings()) {
     if (r.reference.empty()) continue;
     const auto ref = reg.recordingByName(r.reference);
-    if (ref && (ref->kind == "free_air" || ref->kind == "task_contact") && !r.task.empty() &&
+    if (ref && (ref->kind == RecordingKind::kFreeAir || ref->kind == RecordingKind::kTaskContact) && !r.task.empty() &&
         reg.taskReference(r.task) != ref->id) {
       reg.setTaskReference(r.task, ref->id);
       tasks.insert(r.task);
@@ -320,7 +323,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     }
   } else {
     for (const auto& r : reg.listRecordings()) {
-      if (!o.split.empty() && r.split != o.split) continue;
+      if (!o.split.empty() && toString(r.split) != o.split) continue;
       names.push_back(r.name);
       pool.emplace(r.name, reg.loadRecording(r.id));
     }
@@ -520,8 +523,9 @@ int runListRecordings(const std::filesystem::path& registry, std::ostream& out) 
   out << std::left << std::setw(6) << "id" << std::setw(26) << "name" << std::setw(17) << "kind" << std::setw(7) << "split"
       << std::setw(9) << "samples" << std::setw(9) << "contacts" << "sha256\n";
   for (const auto& r : reg.listRecordings()) {
-    out << std::left << std::setw(6) << r.id << std::setw(26) << r.name << std::setw(17) << r.kind << std::setw(7)
-        << (r.split.empty() ? "-" : r.split) << std::setw(9) << r.samples << std::setw(9)
+    out << std::left << std::setw(6) << r.id << std::setw(26) << r.name << std::setw(17)
+        << (r.kind ? std::string(toString(*r.kind)) : std::string()) << std::setw(7)
+        << (r.split == Split::kUnassigned ? std::string("-") : std::string(toString(r.split))) << std::setw(9) << r.samples << std::setw(9)
         << (r.contacts < 0 ? std::string("-") : std::to_string(r.contacts)) << r.sha256.substr(0, 16) << '\n';
   }
   return 0;

@@ -24,6 +24,8 @@
 #include <vector>
 
 #include "cep/core/error.hpp"
+#include "cep/core/name_rule.hpp"
+#include "cep/core/recording_kind.hpp"
 #include "cep/registry/registry.hpp"
 #include "cep/trainer/training_job.hpp"
 #include "cep/v1/registry.grpc.pb.h"
@@ -110,9 +112,9 @@ void toProto(const RecordingInfo& r, pb::RecordingInfo* out) {
   out->set_name(r.name);
   out->set_robot(r.robot);
   out->set_task(r.task);
-  out->set_kind(r.kind);
+  out->set_kind(r.kind ? std::string(toString(*r.kind)) : std::string());
   out->set_reference(r.reference);
-  out->set_split(r.split);
+  out->set_split(std::string(toString(r.split)));
   out->set_contacts(r.contacts);
   out->set_sample_rate_hz(r.sample_rate_hz);
   fillChannels(r.channels, out->mutable_channels());
@@ -155,6 +157,7 @@ void toProto(const ModelInfo& m, pb::Model* out) {
   out->set_status(toProto(m.status));
   out->set_parent_version(m.parent_version.value_or(0));
   out->set_job_id(m.job_id.value_or(0));
+  out->set_hold_reason(m.hold_reason);
 }
 
 // --- Errors: cep exceptions become a gRPC status here, and only here ---------------------
@@ -163,25 +166,73 @@ grpc::Status status(grpc::StatusCode code, const std::string& message) {
   return {code, message.rfind("cep: ", 0) == 0 ? message : "cep: " + message};
 }
 
-/// Runs a handler body; exceptions become statuses (unknown ids are checked by the handlers
-/// and reported as NOT_FOUND before the registry would throw).
+/// The status of the exception being handled (call it from a catch block): each registry error
+/// class has its code, so handlers call the registry without checking ids first.
+grpc::Status currentErrorStatus(std::string_view rpc) noexcept {
+  using grpc::StatusCode;
+  try {
+    throw;
+  } catch (const registry::AbandonedError& e) {
+    return status(StatusCode::DEADLINE_EXCEEDED, e.what());  // the client has given up; it sees its own status
+  } catch (const registry::NotFoundError& e) {
+    return status(StatusCode::NOT_FOUND, e.what());
+  } catch (const registry::AlreadyExistsError& e) {
+    return status(StatusCode::ALREADY_EXISTS, e.what());
+  } catch (const registry::ConflictError& e) {
+    return status(StatusCode::FAILED_PRECONDITION, e.what());
+  } catch (const registry::DataCorruptionError& e) {
+    spdlog::error("{}: {}", rpc, e.what());
+    return status(StatusCode::DATA_LOSS, e.what());
+  } catch (const registry::StorageError& e) {
+    switch (e.cause()) {
+      case registry::StorageError::Cause::kBusy:
+        return status(StatusCode::UNAVAILABLE, e.what());  // another writer holds the lock: retry later
+      case registry::StorageError::Cause::kFull:
+        spdlog::error("{}: {}", rpc, e.what());
+        return status(StatusCode::RESOURCE_EXHAUSTED, e.what());
+      case registry::StorageError::Cause::kFailure:
+        break;
+    }
+    spdlog::error("{}: {}", rpc, e.what());
+    return status(StatusCode::INTERNAL, e.what());
+  } catch (const RecordingError& e) {
+    return status(StatusCode::INVALID_ARGUMENT, e.what());
+  } catch (const InvalidArgument& e) {
+    return status(StatusCode::INVALID_ARGUMENT, e.what());
+  } catch (const std::exception& e) {
+    spdlog::error("{}: {}", rpc, e.what());
+    return status(StatusCode::INTERNAL, e.what());
+  } catch (...) {
+    spdlog::error("{}: unknown exception", rpc);
+    return status(StatusCode::INTERNAL, std::string(rpc) + ": unknown error");
+  }
+}
+
+/// Runs a handler body; exceptions become statuses (currentErrorStatus()).
 template <class Body>
 grpc::Status guarded(std::string_view rpc, Body&& body) noexcept {
   try {
     return body();
-  } catch (const RecordingError& e) {
-    return status(grpc::StatusCode::INVALID_ARGUMENT, e.what());
-  } catch (const InvalidArgument& e) {
-    return status(grpc::StatusCode::INVALID_ARGUMENT, e.what());
-  } catch (const RegistryError& e) {
-    return status(grpc::StatusCode::FAILED_PRECONDITION, e.what());
-  } catch (const std::exception& e) {
-    spdlog::error("{}: {}", rpc, e.what());
-    return status(grpc::StatusCode::INTERNAL, e.what());
   } catch (...) {
-    spdlog::error("{}: unknown exception", rpc);
-    return status(grpc::StatusCode::INTERNAL, std::string(rpc) + ": unknown error");
+    return currentErrorStatus(rpc);
   }
+}
+
+/// How a handler's registry change is made: it commits only while the client still waits for
+/// it (neither cancelled nor past its deadline), so a late request changes nothing.
+registry::WriteOptions callerWrite(const grpc::ServerContext& context, std::string request_id = {}) {
+  registry::WriteOptions write;
+  write.request_id = std::move(request_id);
+  write.still_wanted = [&context] {
+    return !context.IsCancelled() && std::chrono::system_clock::now() < context.deadline();
+  };
+  return write;
+}
+
+template <class T>
+T found(std::optional<T> value, const std::string& what) {
+  if (!value) throw registry::NotFoundError("no " + what);
+  return std::move(*value);
 }
 
 std::string actorOf(const std::string& requested, const grpc::ServerContext& context) {
@@ -191,24 +242,6 @@ std::string actorOf(const std::string& requested, const grpc::ServerContext& con
 grpc::Status shuttingDown() {
   return status(grpc::StatusCode::UNAVAILABLE, "the trainer is shutting down");
 }
-
-// --- Job progress into the registry --------------------------------------------------------
-
-/// The worker's JobControl: the registry row (RegistryJobControl) plus the server log;
-/// cancelled() also reads the flag CancelJob and shutdown set.
-class LoggedJobControl final : public RegistryJobControl {
- public:
-  using RegistryJobControl::RegistryJobControl;
-
- private:
-  void onLog(const std::string& line, bool recorded) override {
-    spdlog::info("job {}: {}", jobId(), line);
-    if (!recorded) spdlog::warn("job {}: log line not recorded in the registry", jobId());
-  }
-  void onEndedElsewhere(const std::string& why) override {
-    spdlog::info("job {}: ended elsewhere, stopping: {}", jobId(), why);
-  }
-};
 
 // --- State shared by the services and the worker -------------------------------------------
 
@@ -225,6 +258,7 @@ struct Shared {
   std::deque<std::int64_t> queue;
   std::optional<std::int64_t> current;  ///< the job the worker runs
   std::atomic<bool> cancel_current{false};
+  StopRequest stop_request;             ///< how the current job ends once cancel_current stopped it (under mu)
   bool stopping = false;
 
   /// Sleeps one poll period; true when the server is shutting down.
@@ -232,7 +266,82 @@ struct Shared {
     std::unique_lock lock(mu);
     return stop_cv.wait_for(lock, std::chrono::milliseconds(options.poll_ms), [&] { return stopping; });
   }
+
+  /// Asks the current job to stop (CancelJob, shutdown) unless it already was; mu held.
+  void stopCurrent(StopRequest request) {
+    if (cancel_current) return;
+    stop_request = std::move(request);
+    cancel_current = true;
+  }
 };
+
+// --- Job progress into the registry --------------------------------------------------------
+
+/// The worker's JobControl: the registry row (RegistryJobControl) plus the server log;
+/// cancelled() also reads the flag CancelJob and shutdown set, stopRequest() says which.
+class LoggedJobControl final : public RegistryJobControl {
+ public:
+  LoggedJobControl(Registry& registry, std::int64_t job_id, Shared& shared)
+      : RegistryJobControl(registry, job_id, shared.cancel_current), shared_(shared) {}
+
+  StopRequest stopRequest() const override {
+    const std::lock_guard lock(shared_.mu);
+    return shared_.stop_request;
+  }
+
+ private:
+  void onLog(const std::string& line, bool recorded) override {
+    spdlog::info("job {}: {}", jobId(), line);
+    if (!recorded) spdlog::warn("job {}: log line not recorded in the registry", jobId());
+  }
+  void onEndedElsewhere(const std::string& why) override {
+    spdlog::info("job {}: ended elsewhere, stopping: {}", jobId(), why);
+  }
+
+  Shared& shared_;
+};
+
+/// Reads the data chunks of an upload after its header into `csv`; a non-OK status says why
+/// the upload is refused.
+grpc::Status readUpload(grpc::ServerReader<pb::UploadRecordingChunk>& reader, const pb::UploadHeader& header,
+                        std::size_t limit, std::string& csv) {
+  const auto tooLarge = [&](std::uint64_t bytes) {
+    return status(grpc::StatusCode::RESOURCE_EXHAUSTED, "upload '" + header.name() + "': " + std::to_string(bytes) +
+                                                            " bytes exceed the limit of " + std::to_string(limit) +
+                                                            " bytes");
+  };
+  if (header.total_bytes() > limit) return tooLarge(header.total_bytes());
+  // The declared size is only a hint: reserve at most 4 MiB up front, so a few headers
+  // announcing huge uploads cannot claim memory before any data arrives.
+  csv.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(header.total_bytes(), 4u << 20)));
+  pb::UploadRecordingChunk chunk;
+  while (reader.Read(&chunk)) {
+    if (chunk.payload_case() == pb::UploadRecordingChunk::kHeader) {
+      return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': a second header chunk");
+    }
+    if (csv.size() + chunk.data().size() > limit) return tooLarge(csv.size() + chunk.data().size());
+    csv += chunk.data();
+  }
+  if (csv.empty()) {
+    return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': no data after the header");
+  }
+  if (header.total_bytes() != 0 && csv.size() != header.total_bytes()) {
+    return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': header announced " +
+                                                          std::to_string(header.total_bytes()) + " bytes, got " +
+                                                          std::to_string(csv.size()));
+  }
+  return grpc::Status::OK;
+}
+
+/// The split an upload header names; InvalidArgument for another value.
+Split uploadSplit(const pb::UploadHeader& header) {
+  const auto split = parseSplit(header.split());
+  if (!split) {
+    throw InvalidArgument("upload '" + header.name() + "': split '" + quoteExcerpt(header.split()) +
+                          "' is not '', 'train' or 'test'");
+  }
+  return *split;
+}
 
 class TrainerService final : public pb::Trainer::Service {
  public:
@@ -248,39 +357,20 @@ class TrainerService final : public pb::Trainer::Service {
                       "upload: the first chunk must carry the header (name, split), not data");
       }
       const pb::UploadHeader header = chunk.header();
-      if (header.name().empty()) return status(grpc::StatusCode::INVALID_ARGUMENT, "upload: empty recording name");
-      const std::size_t limit = s_.options.max_upload_bytes;
-      const auto tooLarge = [&](std::uint64_t bytes) {
-        return status(grpc::StatusCode::RESOURCE_EXHAUSTED, "upload '" + header.name() + "': " + std::to_string(bytes) +
-                                                                " bytes exceed the limit of " + std::to_string(limit) +
-                                                                " bytes");
-      };
-      if (header.total_bytes() > limit) return tooLarge(header.total_bytes());
+      // Before the data arrives, and so that the messages below quote a harmless name.
+      requireValidName("recording name", header.name());
+      const Split split = uploadSplit(header);
+      if (!header.request_id().empty()) requireValidName("request id", header.request_id());
       std::string csv;
-      // The declared size is only a hint: reserve at most 4 MiB up front, so a few headers
-      // announcing huge uploads cannot claim memory before any data arrives.
-      csv.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(header.total_bytes(), 4u << 20)));
-      while (reader->Read(&chunk)) {
-        if (chunk.payload_case() == pb::UploadRecordingChunk::kHeader) {
-          return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': a second header chunk");
-        }
-        if (csv.size() + chunk.data().size() > limit) return tooLarge(csv.size() + chunk.data().size());
-        csv += chunk.data();
-      }
+      if (grpc::Status read = readUpload(*reader, header, s_.options.max_upload_bytes, csv); !read.ok()) return read;
       if (context->IsCancelled()) return status(grpc::StatusCode::CANCELLED, "upload cancelled by the client");
-      if (csv.empty()) {
-        return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': no data after the header");
-      }
-      if (header.total_bytes() != 0 && csv.size() != header.total_bytes()) {
-        return status(grpc::StatusCode::INVALID_ARGUMENT, "upload '" + header.name() + "': header announced " +
-                                                              std::to_string(header.total_bytes()) + " bytes, got " +
-                                                              std::to_string(csv.size()));
-      }
-      const registry::ImportResult result = s_.registry->importRecording(csv, header.name(), header.split());
+      const registry::ImportResult result =
+          s_.registry->importRecording(csv, header.name(), split, callerWrite(*context, header.request_id()));
       spdlog::info("UploadRecording: '{}' ({} bytes) -> recording {}{}", header.name(), csv.size(), result.recording.id,
-                   result.duplicate ? " (duplicate)" : "");
+                   result.replayed ? " (a retry)" : result.duplicate ? " (duplicate)" : "");
       toProto(result.recording, response->mutable_recording());
       response->set_duplicate(result.duplicate);
+      response->set_replayed(result.replayed);
       return grpc::Status::OK;
     });
   }
@@ -293,20 +383,27 @@ class TrainerService final : public pb::Trainer::Service {
     });
   }
 
-  grpc::Status StartTraining(grpc::ServerContext*, const pb::StartTrainingRequest* request,
+  grpc::Status StartTraining(grpc::ServerContext* context, const pb::StartTrainingRequest* request,
                              pb::StartTrainingResponse* response) override {
     return guarded("StartTraining", [&] {
       const TrainingSpec spec = parseTrainingSpec(request->spec_json().empty() ? "{}" : request->spec_json());
-      spec.validate();
+      spec.validate();  // the one check of the spec before the job is created
       const std::string spec_json = toJson(spec);
       const std::lock_guard lock(s_.mu);  // a job queued after shutdown began would never run
       if (s_.stopping) return shuttingDown();
-      const std::int64_t id = s_.registry->createJob("train", spec_json, registry::currentProcessOwner());
-      s_.queue.push_back(id);
-      s_.queue_cv.notify_one();
-      spdlog::info("StartTraining: job {} queued ({} ahead)", id, s_.queue.size() - 1 + (s_.current ? 1 : 0));
+      bool replayed = false;
+      const std::int64_t id = s_.registry->createJob("train", spec_json, registry::currentProcessOwner(),
+                                                     callerWrite(*context, request->request_id()), &replayed);
+      if (replayed) {
+        spdlog::info("StartTraining: request id '{}' repeated: job {}", request->request_id(), id);
+      } else {
+        s_.queue.push_back(id);
+        s_.queue_cv.notify_one();
+        spdlog::info("StartTraining: job {} queued ({} ahead)", id, s_.queue.size() - 1 + (s_.current ? 1 : 0));
+      }
       response->set_job_id(id);
       response->set_spec_json(spec_json);
+      response->set_replayed(replayed);
       return grpc::Status::OK;
     });
   }
@@ -319,27 +416,15 @@ class TrainerService final : public pb::Trainer::Service {
       std::size_t log_sent = 0;  // bytes of the job log already sent
       for (;;) {
         if (context->IsCancelled()) return status(grpc::StatusCode::CANCELLED, "WatchJob cancelled by the client");
-        const std::optional<JobInfo> job = s_.registry->job(id);
-        if (!job) return status(grpc::StatusCode::NOT_FOUND, "no job " + std::to_string(id));
-        const std::string log = s_.registry->jobLog(id);
+        const JobInfo job = found(s_.registry->job(id), "job " + std::to_string(id));
         pb::JobProgress message;
-        // Only complete lines; a line being appended is sent with the next message.
-        const auto end = log.rfind('\n');
-        if (end != std::string::npos && end + 1 > log_sent) {
-          std::string_view fresh(log.data() + log_sent, end + 1 - log_sent);
-          while (!fresh.empty()) {
-            const auto nl = fresh.find('\n');
-            message.add_log_lines(std::string(fresh.substr(0, nl)));
-            fresh.remove_prefix(nl + 1);
-          }
-          log_sent = end + 1;
-        }
-        const bool changed = !last || last->state != job->state || last->progress != job->progress ||
-                             last->stage != job->stage || last->error != job->error ||
-                             last->model_version != job->model_version || message.log_lines_size() > 0;
-        const bool final = registry::isFinal(job->state);
+        addCompleteLines(s_.registry->jobLog(id), log_sent, message);
+        const bool changed = !last || last->state != job.state || last->progress != job.progress ||
+                             last->stage != job.stage || last->error != job.error ||
+                             last->model_version != job.model_version || message.log_lines_size() > 0;
+        const bool final = registry::isFinal(job.state);
         if (changed) {
-          toProto(*job, message.mutable_job());
+          toProto(job, message.mutable_job());
           message.set_is_final(final);
           if (!writer->Write(message)) return status(grpc::StatusCode::CANCELLED, "WatchJob: the client went away");
           last = job;
@@ -354,33 +439,27 @@ class TrainerService final : public pb::Trainer::Service {
                          pb::CancelJobResponse* response) override {
     return guarded("CancelJob", [&] {
       const std::int64_t id = request->job_id();
-      const std::optional<JobInfo> job = s_.registry->job(id);
-      if (!job) return status(grpc::StatusCode::NOT_FOUND, "no job " + std::to_string(id));
-      if (registry::isFinal(job->state)) {
-        return status(grpc::StatusCode::FAILED_PRECONDITION,
-                      "job " + std::to_string(id) + " is already " + std::string(registry::toString(job->state)));
-      }
-      const std::string reason =
-          request->reason().empty() ? "cancelled by " + actorOf("", *context) : "cancelled: " + request->reason();
-      bool finish_now = false;
+      const std::string reason = "cancelled by " + actorOf(request->actor(), *context) +
+                                 (request->reason().empty() ? "" : ": " + request->reason());
+      bool running_here = false;
       {
         const std::lock_guard lock(s_.mu);
-        if (const auto it = std::find(s_.queue.begin(), s_.queue.end(), id); it != s_.queue.end()) {
-          s_.queue.erase(it);
-          finish_now = true;
-        } else if (s_.current == id) {
-          s_.cancel_current = true;
-        } else {
-          finish_now = true;  // left queued or running by another process on the same registry
-        }
+        running_here = s_.current == id;
       }
-      if (finish_now) {
-        // Another process's job: its trainer sees the row end at its next progress report.
-        s_.registry->finishJob(id, JobState::kCancelled, reason);
+      if (running_here) {
+        // The worker stops it at its next checkpoint and ends it with this reason.
+        s_.registry->requestJobStop(id, "cancel requested (" + reason + ")", callerWrite(*context));
+        const std::lock_guard lock(s_.mu);
+        if (s_.current == id) s_.stopCurrent({JobState::kCancelled, reason});
       } else {
-        s_.registry->appendJobLog(id, "cancel requested (" + reason + ")");
+        // Queued here (the worker skips a job that is final when it comes to it), or left
+        // queued or running by another process on the same registry (its trainer sees the row
+        // end at its next progress report).
+        s_.registry->finishJob(id, JobState::kCancelled, reason, callerWrite(*context));
+        const std::lock_guard lock(s_.mu);
+        if (const auto it = std::find(s_.queue.begin(), s_.queue.end(), id); it != s_.queue.end()) s_.queue.erase(it);
       }
-      spdlog::info("CancelJob: job {} {}", id, finish_now ? "cancelled" : "asked to stop");
+      spdlog::info("CancelJob: job {} {}", id, running_here ? "asked to stop" : "cancelled");
       if (const auto now = s_.registry->job(id)) toProto(*now, response->mutable_job());
       return grpc::Status::OK;
     });
@@ -394,6 +473,20 @@ class TrainerService final : public pb::Trainer::Service {
   }
 
  private:
+  /// Adds the complete lines of `log` after byte `sent` to `message` and advances `sent`; a line
+  /// being appended is sent with the next message.
+  static void addCompleteLines(const std::string& log, std::size_t& sent, pb::JobProgress& message) {
+    const auto end = log.rfind('\n');
+    if (end == std::string::npos || end + 1 <= sent) return;
+    std::string_view fresh(log.data() + sent, end + 1 - sent);
+    while (!fresh.empty()) {
+      const auto nl = fresh.find('\n');
+      message.add_log_lines(std::string(fresh.substr(0, nl)));
+      fresh.remove_prefix(nl + 1);
+    }
+    sent = end + 1;
+  }
+
   Shared& s_;
 };
 
@@ -412,11 +505,10 @@ class RegistryService final : public pb::Registry::Service {
   grpc::Status GetModel(grpc::ServerContext*, const pb::GetModelRequest* request,
                         pb::GetModelResponse* response) override {
     return guarded("GetModel", [&] {
-      const auto model = s_.registry->model(request->version());
-      if (!model) return noModel(request->version());
-      toProto(*model, response->mutable_model());
-      if (request->include_artifact()) response->set_artifact(s_.registry->modelArtifact(model->version));
-      if (request->include_report()) response->set_report_html(s_.registry->modelReport(model->version));
+      const ModelInfo model = found(s_.registry->model(request->version()), modelName(request->version()));
+      toProto(model, response->mutable_model());
+      if (request->include_artifact()) response->set_artifact(s_.registry->modelArtifact(model.version));
+      if (request->include_report()) response->set_report_html(s_.registry->modelReport(model.version));
       return grpc::Status::OK;
     });
   }
@@ -424,13 +516,14 @@ class RegistryService final : public pb::Registry::Service {
   grpc::Status ActivateModel(grpc::ServerContext* context, const pb::ActivateModelRequest* request,
                              pb::ActivateModelResponse* response) override {
     return guarded("ActivateModel", [&] {
-      if (!s_.registry->model(request->version())) return noModel(request->version());
       const auto before = s_.registry->activeModel();
       const std::string actor = actorOf(request->actor(), *context);
-      s_.registry->activateModel(request->version(), actor, request->reason());
-      spdlog::info("ActivateModel: version {} active (was {}), by {}", request->version(),
-                   before ? std::to_string(before->version) : "none", actor);
-      if (const auto now = s_.registry->model(request->version())) toProto(*now, response->mutable_model());
+      s_.registry->activateModel(request->version(), actor, request->reason(), request->force(),
+                                 callerWrite(*context));
+      spdlog::info("ActivateModel: version {} active (was {}), by {}{}", request->version(),
+                   before ? std::to_string(before->version) : "none", actor, request->force() ? ", forced" : "");
+      toProto(found(s_.registry->model(request->version()), modelName(request->version())),
+              response->mutable_model());
       response->set_previous_version(before ? before->version : 0);
       return grpc::Status::OK;
     });
@@ -441,10 +534,10 @@ class RegistryService final : public pb::Registry::Service {
     return guarded("Rollback", [&] {
       const auto before = s_.registry->activeModel();
       const std::string actor = actorOf(request->actor(), *context);
-      const std::int64_t version = s_.registry->rollback(actor, request->reason());
+      const std::int64_t version = s_.registry->rollback(actor, request->reason(), callerWrite(*context));
       spdlog::info("Rollback: version {} active again (was {}), by {}", version,
                    before ? std::to_string(before->version) : "none", actor);
-      if (const auto now = s_.registry->model(version)) toProto(*now, response->mutable_model());
+      toProto(found(s_.registry->model(version), modelName(version)), response->mutable_model());
       response->set_previous_version(before ? before->version : 0);
       return grpc::Status::OK;
     });
@@ -479,9 +572,7 @@ class RegistryService final : public pb::Registry::Service {
   }
 
  private:
-  static grpc::Status noModel(std::int64_t version) {
-    return status(grpc::StatusCode::NOT_FOUND, "no model version " + std::to_string(version));
-  }
+  static std::string modelName(std::int64_t version) { return "model version " + std::to_string(version); }
   Shared& s_;
 };
 
@@ -503,6 +594,7 @@ struct TrainerServer::Impl {
         shared.queue.pop_front();
         shared.current = id;
         shared.cancel_current = false;
+        shared.stop_request = {};
       }
       runJob(id);
       const std::lock_guard lock(shared.mu);
@@ -512,12 +604,13 @@ struct TrainerServer::Impl {
 
   void runJob(std::int64_t id) {
     Registry& reg = *shared.worker_registry;
-    LoggedJobControl control(reg, id, shared.cancel_current);
+    LoggedJobControl control(reg, id, shared);
     spdlog::info("job {}: started", id);
     const auto t0 = Clock::now();
     std::string failure;
     try {
-      const std::optional<std::int64_t> version = runTrainingJob(reg, id, control);
+      const std::optional<std::int64_t> version =
+          runTrainingJob(reg, id, control, {.min_grouped_recall = shared.options.min_grouped_recall});
       const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
       if (version) {
         spdlog::info("job {}: published model version {} after {:.1f} s", id, *version, seconds);
@@ -533,9 +626,15 @@ struct TrainerServer::Impl {
     try {
       const auto job = reg.job(id);
       if (job && !registry::isFinal(job->state)) {
-        const std::string reason = failure.empty() ? "cep: the training job ended without a final state" : failure;
+        std::string reason = failure.empty() ? "cep: the training job ended without a final state" : failure;
         spdlog::error("job {}: {}", id, reason);
-        reg.finishJobIfActive(id, shared.cancel_current ? JobState::kCancelled : JobState::kFailed, reason);
+        JobState state = JobState::kFailed;
+        if (shared.cancel_current) {
+          const StopRequest stop = control.stopRequest();
+          state = stop.state;
+          if (!stop.reason.empty()) reason = stop.reason;
+        }
+        reg.finishJobIfActive(id, state, reason);
       } else if (!failure.empty()) {
         spdlog::error("job {}: {}", id, failure);
       }
@@ -564,6 +663,10 @@ TrainerServer::TrainerServer(Options options) {
     throw InvalidArgument("trainer server: poll_ms must be >= 1, not " + std::to_string(options.poll_ms));
   if (options.max_upload_bytes == 0) throw InvalidArgument("trainer server: max_upload_bytes must be > 0");
   if (options.shutdown_grace_ms < 0) throw InvalidArgument("trainer server: shutdown_grace_ms must be >= 0");
+  if (!(options.min_grouped_recall >= 0.0 && options.min_grouped_recall <= 1.0)) {
+    throw InvalidArgument("trainer server: min_grouped_recall must be in [0, 1], got " +
+                          std::to_string(options.min_grouped_recall));
+  }
   impl_ = std::make_unique<Impl>(std::move(options));
 }
 
@@ -580,8 +683,8 @@ void TrainerServer::start() {
   if (d.started) throw Error("trainer server: start() called twice");
   d.started = true;
   Shared& s = d.shared;
-  s.registry = std::make_unique<Registry>(s.options.registry);
-  s.worker_registry = std::make_unique<Registry>(s.options.registry);
+  s.registry = std::make_unique<Registry>(s.options.registry, s.options.registry_options);
+  s.worker_registry = std::make_unique<Registry>(s.options.registry, s.options.registry_options);
   if (const int n = s.registry->markInterruptedJobs("trainer restarted: the job's process ended before it finished");
       n > 0) {
     spdlog::warn("trainer server: {} job(s) of an earlier trainer marked interrupted", n);
@@ -630,15 +733,16 @@ void TrainerServer::shutdown() {
   {
     const std::lock_guard lock(s.mu);
     s.stopping = true;
-    s.cancel_current = true;  // the running job stops at its next checkpoint
+    // The running job stops at its next checkpoint (a job already being cancelled stays so).
+    s.stopCurrent({JobState::kInterrupted, "interrupted: the trainer shut down"});
     running = s.current;
     queued.assign(s.queue.begin(), s.queue.end());
     s.queue.clear();
   }
   if (running) {
-    spdlog::info("trainer server: cancelling the running job {}", *running);
+    spdlog::info("trainer server: stopping the running job {}", *running);
     try {
-      s.registry->appendJobLog(*running, "trainer shutting down: job cancelled");
+      s.registry->appendJobLog(*running, "trainer shutting down: job interrupted");
     } catch (const std::exception& e) {
       spdlog::warn("job {}: {}", *running, e.what());
     }
@@ -653,7 +757,7 @@ void TrainerServer::shutdown() {
   if (d.worker.joinable()) d.worker.join();
   for (const std::int64_t id : queued) {
     try {
-      s.registry->finishJobIfActive(id, JobState::kInterrupted, "trainer shut down before the job started");
+      s.registry->finishJobIfActive(id, JobState::kInterrupted, "interrupted: the trainer shut down before the job started");
     } catch (const std::exception& e) {
       spdlog::warn("job {}: {}", id, e.what());
     }

@@ -841,108 +841,158 @@ std::optional<double> groupedRecall(const std::string& metrics_json) {
   return (*v)["mean_recall"].get<double>();
 }
 
+void throwIfCancelled(const JobControl& control) {
+  if (control.cancelled()) throw JobCancelled("training job cancelled");
+}
+
+/// The registry recordings `spec` selects: its recording ids, or those of its split (unassigned
+/// ones count as train), plus for DBM and HYBRID the references they name.
+std::vector<registry::RecordingInfo> selectRecordings(const registry::Registry& registry, const TrainingSpec& spec) {
+  std::vector<registry::RecordingInfo> infos;
+  if (!spec.recording_ids.empty()) {
+    for (std::int64_t id : spec.recording_ids) {
+      const auto info = registry.recording(id);
+      if (!info) throw InvalidArgument("train: recording id " + std::to_string(id) + " is not in the registry");
+      infos.push_back(*info);
+    }
+    return infos;
+  }
+  for (const auto& info : registry.listRecordings()) {
+    const std::string_view split = toString(info.split);
+    if (spec.split.empty() || split == spec.split || (info.split == Split::kUnassigned && spec.split == "train")) {
+      infos.push_back(info);
+    }
+  }
+  // A DBM execution needs its reference even when the reference belongs to the other split.
+  if (spec.method != DetectionMethod::kTbm) {
+    std::set<std::string> have;
+    for (const auto& i : infos) have.insert(i.name);
+    const auto selected = infos;
+    for (const auto& i : selected) {
+      if (i.reference.empty() || have.count(i.reference) != 0) continue;
+      if (const auto ref = registry.recordingByName(i.reference)) {
+        infos.push_back(*ref);
+        have.insert(ref->name);
+      }
+    }
+  }
+  if (infos.empty()) throw InvalidArgument("train: the registry has no recordings for split \"" + spec.split + "\"");
+  return infos;
+}
+
+/// The registry row of a trained model (no activation decided yet).
+registry::NewModel newModelOf(const TrainingSpec& spec, const TrainingOutcome& outcome, std::int64_t job_id) {
+  registry::NewModel nm;
+  nm.method = std::string(toString(spec.method));
+  nm.params_json = outcome.params_json;
+  for (const auto& c : outcome.artifact.channels.columnNames()) nm.channels += (nm.channels.empty() ? "" : ",") + c;
+  nm.training_recordings = outcome.recording_ids;
+  nm.metrics_json = outcome.metrics_json;
+  nm.analysis_json = outcome.analysis_json;
+  nm.artifact = serializeArtifact(outcome.artifact);
+  nm.report_html = outcome.report_html;
+  nm.job_id = job_id;
+  return nm;
+}
+
+double groupedMeanRecall(const TrainingOutcome& outcome) {
+  return outcome.selected.kind == CvKind::kGroupedByRecording ? outcome.selected.mean_recall
+                                                              : outcome.other.mean_recall;
+}
+
+/// The quality gate: the hold reason of a model below the floor, "" above it.
+std::string holdReason(const TrainingOutcome& outcome, double floor) {
+  const double mine = groupedMeanRecall(outcome);
+  if (mine >= floor) return "";
+  return "grouped-CV mean recall " + fixed(100 * mine, 2) + " % is below the quality floor of " +
+         fixed(100 * floor, 2) + " %";
+}
+
+/// Auto-activation, decided now and carried out inside the publish transaction (only if the
+/// active model is still the one compared), so the job's final state comes last. Sets
+/// nm.activate when the new model wins; returns the decision for the job log ("" = not asked).
+std::string decideActivation(const registry::Registry& registry, const TrainingSpec& spec,
+                             const TrainingOutcome& outcome, registry::NewModel& nm) {
+  if (!spec.auto_activate_margin) return "";
+  if (!nm.hold_reason.empty()) return "not activated: held (" + nm.hold_reason + ")";
+  const auto active_before = registry.activeModel();
+  const double mine = groupedMeanRecall(outcome);
+  const std::optional<double> theirs = active_before ? groupedRecall(active_before->metrics_json) : std::nullopt;
+  if (active_before && active_before->method != nm.method) {
+    return "not activated: the active model v" + std::to_string(active_before->version) + " is " +
+           active_before->method + ", this one " + nm.method + "; their CV figures are not comparable";
+  }
+  if (active_before && theirs && mine < *theirs + *spec.auto_activate_margin) {
+    return "not activated: grouped CV mean recall " + fixed(100 * mine, 2) + " % does not beat v" +
+           std::to_string(active_before->version) + "'s " + fixed(100 * *theirs, 2) + " % by the margin";
+  }
+  const std::string why = active_before
+                              ? "auto: grouped CV mean recall " + fixed(100 * mine, 2) + " % vs " +
+                                    (theirs ? fixed(100 * *theirs, 2) + " %" : std::string("unknown")) + " of v" +
+                                    std::to_string(active_before->version) + " (margin " +
+                                    fixed(100 * *spec.auto_activate_margin, 2) + " points)"
+                              : "auto: first model";
+  nm.activate = registry::NewModel::Activation{
+      spec.actor, why, active_before ? std::optional<std::int64_t>(active_before->version) : std::nullopt};
+  return "activated: " + why;
+}
+
+/// Loads, trains and publishes; the job's failure paths are the caller's.
+std::int64_t trainAndPublish(registry::Registry& registry, const registry::JobInfo& job, JobControl& control,
+                             const RunOptions& options) {
+  const TrainingSpec spec = parseTrainingSpec(job.spec_json);
+  control.log("spec: " + toJson(spec));
+  const std::vector<registry::RecordingInfo> infos = selectRecordings(registry, spec);
+  control.log("loading " + std::to_string(infos.size()) + " recordings");
+  std::vector<Recording> recs;
+  recs.reserve(infos.size());
+  for (const auto& info : infos) {
+    throwIfCancelled(control);
+    recs.push_back(registry.loadRecording(info.id));
+  }
+  std::vector<TrainingRecording> inputs;
+  for (std::size_t i = 0; i < infos.size(); ++i) inputs.push_back({infos[i].id, infos[i].name, &recs[i]});
+
+  const TrainingOutcome outcome = train(spec, inputs, control);
+  throwIfCancelled(control);
+  registry::NewModel nm = newModelOf(spec, outcome, job.id);
+  nm.hold_reason = holdReason(outcome, options.min_grouped_recall);
+  if (!nm.hold_reason.empty()) control.log("held: " + nm.hold_reason + "; it stays staged until activated by force");
+  const std::string decision = decideActivation(registry, spec, outcome, nm);
+  throwIfCancelled(control);
+  if (!decision.empty()) control.log(decision);
+  control.log("publishing");
+  const std::int64_t version = registry.publishModel(nm);
+  const auto published = registry.model(version);
+  if (nm.activate && published && published->status != registry::ModelStatus::kActive) {
+    control.log("the active model changed while publishing; version " + std::to_string(version) + " stays staged");
+  }
+  return version;
+}
+
 }  // namespace
 
-std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::int64_t job_id, JobControl& control) {
+std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::int64_t job_id, JobControl& control,
+                                           const RunOptions& options) {
+  if (!(options.min_grouped_recall >= 0.0 && options.min_grouped_recall <= 1.0)) {
+    throw InvalidArgument("training job: min_grouped_recall must be in [0, 1], got " +
+                          fixed(options.min_grouped_recall, 3));
+  }
   const auto job = registry.job(job_id);
-  if (!job) throw registry::RegistryError("training job " + std::to_string(job_id) + " does not exist");
+  if (!job) throw registry::NotFoundError("training job " + std::to_string(job_id) + " does not exist");
   if (registry::isFinal(job->state)) return std::nullopt;  // e.g. cancelled while queued
-  if (job->state == registry::JobState::kQueued) registry.startJob(job_id, registry::currentProcessOwner());
+  if (job->state == registry::JobState::kQueued) {
+    try {
+      registry.startJob(job_id, registry::currentProcessOwner());
+    } catch (const registry::ConflictError&) {
+      return std::nullopt;  // ended (cancelled) or taken by another trainer since it was read
+    }
+  }
   try {
-    const TrainingSpec spec = parseTrainingSpec(job->spec_json);
-    control.log("spec: " + toJson(spec));
-    // Load the recordings the spec selects.
-    std::vector<registry::RecordingInfo> infos;
-    if (!spec.recording_ids.empty()) {
-      for (std::int64_t id : spec.recording_ids) {
-        const auto info = registry.recording(id);
-        if (!info) throw InvalidArgument("train: recording id " + std::to_string(id) + " is not in the registry");
-        infos.push_back(*info);
-      }
-    } else {
-      for (const auto& info : registry.listRecordings()) {
-        if (spec.split.empty() || info.split == spec.split || (info.split.empty() && spec.split == "train")) {
-          infos.push_back(info);
-        }
-      }
-    }
-    // A DBM execution needs its reference even when the reference belongs to the other split.
-    if (spec.method != DetectionMethod::kTbm && spec.recording_ids.empty()) {
-      std::set<std::string> have;
-      for (const auto& i : infos) have.insert(i.name);
-      const auto selected = infos;
-      for (const auto& i : selected) {
-        if (i.reference.empty() || have.count(i.reference) != 0) continue;
-        if (const auto ref = registry.recordingByName(i.reference)) {
-          infos.push_back(*ref);
-          have.insert(ref->name);
-        }
-      }
-    }
-    if (infos.empty()) {
-      throw InvalidArgument("train: the registry has no recordings for split \"" + spec.split + "\"");
-    }
-    control.log("loading " + std::to_string(infos.size()) + " recordings");
-    std::vector<Recording> recs;
-    recs.reserve(infos.size());
-    for (const auto& info : infos) {
-      if (control.cancelled()) throw JobCancelled("training job cancelled");
-      recs.push_back(registry.loadRecording(info.id));
-    }
-    std::vector<TrainingRecording> inputs;
-    for (std::size_t i = 0; i < infos.size(); ++i) inputs.push_back({infos[i].id, infos[i].name, &recs[i]});
-
-    TrainingOutcome outcome = train(spec, inputs, control);
-    if (control.cancelled()) throw JobCancelled("training job cancelled");
-
-    registry::NewModel nm;
-    nm.method = std::string(toString(spec.method));
-    nm.params_json = outcome.params_json;
-    nm.channels.clear();
-    for (const auto& c : outcome.artifact.channels.columnNames()) nm.channels += (nm.channels.empty() ? "" : ",") + c;
-    nm.training_recordings = outcome.recording_ids;
-    nm.metrics_json = outcome.metrics_json;
-    nm.analysis_json = outcome.analysis_json;
-    nm.artifact = serializeArtifact(outcome.artifact);
-    nm.report_html = outcome.report_html;
-    nm.job_id = job_id;
-    // Auto-activation is decided now and carried out inside the publish transaction (only if
-    // the active model is still the one compared), so the job's final state comes last.
-    const auto active_before = registry.activeModel();
-    std::string decision;
-    if (spec.auto_activate_margin) {
-      const double mine = outcome.selected.kind == CvKind::kGroupedByRecording ? outcome.selected.mean_recall
-                                                                                : outcome.other.mean_recall;
-      const std::optional<double> theirs = active_before ? groupedRecall(active_before->metrics_json) : std::nullopt;
-      if (active_before && active_before->method != nm.method) {
-        decision = "not activated: the active model v" + std::to_string(active_before->version) + " is " +
-                   active_before->method + ", this one " + nm.method + "; their CV figures are not comparable";
-      } else if (!active_before || !theirs || mine >= *theirs + *spec.auto_activate_margin) {
-        const std::string why = active_before
-                                    ? "auto: grouped CV mean recall " + fixed(100 * mine, 2) + " % vs " +
-                                          (theirs ? fixed(100 * *theirs, 2) + " %" : std::string("unknown")) +
-                                          " of v" + std::to_string(active_before->version) + " (margin " +
-                                          fixed(100 * *spec.auto_activate_margin, 2) + " points)"
-                                    : "auto: first model";
-        nm.activate = registry::NewModel::Activation{
-            spec.actor, why, active_before ? std::optional<std::int64_t>(active_before->version) : std::nullopt};
-        decision = "activated: " + why;
-      } else {
-        decision = "not activated: grouped CV mean recall " + fixed(100 * mine, 2) + " % does not beat v" +
-                   std::to_string(active_before->version) + "'s " + fixed(100 * *theirs, 2) + " % by the margin";
-      }
-    }
-    if (control.cancelled()) throw JobCancelled("training job cancelled");
-    if (!decision.empty()) control.log(decision);
-    control.log("publishing");
-    const std::int64_t version = registry.publishModel(nm);
-    const auto published = registry.model(version);
-    if (nm.activate && published && published->status != registry::ModelStatus::kActive) {
-      control.log("the active model changed while publishing; version " + std::to_string(version) + " stays staged");
-    }
-    return version;
+    return trainAndPublish(registry, *job, control, options);
   } catch (const JobCancelled& e) {
-    endJob(registry, job_id, registry::JobState::kCancelled, e.what());
+    const StopRequest stop = control.stopRequest();
+    endJob(registry, job_id, stop.state, stop.reason.empty() ? e.what() : stop.reason);
     return std::nullopt;
   } catch (const std::exception& e) {
     endJob(registry, job_id, registry::JobState::kFailed, e.what());

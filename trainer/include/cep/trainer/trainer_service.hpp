@@ -13,6 +13,9 @@
 #include <memory>
 #include <string>
 
+#include "cep/registry/registry.hpp"
+#include "cep/trainer/training_job.hpp"
+
 namespace cep::trainer {
 
 class TrainerServer {
@@ -23,9 +26,14 @@ class TrainerServer {
     std::size_t max_upload_bytes = std::size_t{256} << 20;  ///< [bytes] largest accepted recording upload
     int poll_ms = 200;                                      ///< [ms] how often server streams poll the registry
     int shutdown_grace_ms = 2000;                           ///< [ms] how long shutdown() lets running calls finish
+    /// [0, 1] quality gate of the models the jobs publish (RunOptions::min_grouped_recall).
+    double min_grouped_recall = kDefaultMinGroupedRecall;
+    /// Options of the server's registry connections (busy timeout; the fault hook is a test seam).
+    registry::RegistryOptions registry_options{};
   };
 
-  /// Checks the options (InvalidArgument for an empty listen address, poll_ms < 1, max_upload_bytes 0).
+  /// Checks the options (InvalidArgument for an empty listen address, poll_ms < 1,
+  /// max_upload_bytes 0, shutdown_grace_ms < 0, min_grouped_recall outside [0, 1]).
   explicit TrainerServer(Options options);
   /// Shuts down (as shutdown()) if still running.
   ~TrainerServer();
@@ -41,8 +49,9 @@ class TrainerServer {
   /// The address clients connect to: the listen host with the bound port ("127.0.0.1:50061").
   std::string address() const;
   /// Graceful and bounded: new calls are refused, open streams end (UNAVAILABLE), running
-  /// calls get Options::shutdown_grace_ms, the running job is cancelled, queued jobs end
-  /// interrupted, the worker is joined. Idempotent; safe to call from another thread than start().
+  /// calls get Options::shutdown_grace_ms, the running job stops at its next checkpoint and
+  /// ends interrupted ("interrupted: the trainer shut down"; cancelled if a CancelJob came
+  /// first), queued jobs end interrupted, the worker is joined. Idempotent; safe to call from another thread than start().
   void shutdown();
   /// Blocks until shutdown() has completed (returns at once if the server never started).
   void wait();

@@ -89,6 +89,15 @@ class JobCancelled : public Error {
   using Error::Error;
 };
 
+/// How a job that stops because it was asked to ends in the registry.
+struct StopRequest {
+  /// kCancelled (someone cancelled it) or kInterrupted (its trainer shuts down).
+  registry::JobState state = registry::JobState::kCancelled;
+  /// Who and why, stored as the job's error: "cancelled by <actor>: <reason>",
+  /// "interrupted: the trainer shut down"; "" = the JobCancelled message.
+  std::string reason;
+};
+
 /// What a running job reports to, and how it learns that it should stop. Implementations must
 /// be thread-safe (progress may be reported from CV worker threads).
 class JobControl {
@@ -100,6 +109,8 @@ class JobControl {
   virtual void log(const std::string& line) = 0;
   /// True once the job should stop; the job then throws JobCancelled at its next checkpoint.
   virtual bool cancelled() const = 0;
+  /// How the job ends once it stopped because cancelled() turned true (read after it stopped).
+  virtual StopRequest stopRequest() const { return {}; }
 };
 
 /// A recording given to train(): its registry id (0 if none), name and content.
@@ -146,11 +157,27 @@ struct TrainingOutcome {
 /// JobCancelled when cancelled.
 TrainingOutcome train(const TrainingSpec& spec, std::span<const TrainingRecording> recordings, JobControl& control);
 
+/// [0, 1] default quality floor of a published model: grouped-CV mean recall (docs/training.md
+/// says why 0.5).
+inline constexpr double kDefaultMinGroupedRecall = 0.5;
+
+/// How runTrainingJob() treats the model it trained.
+struct RunOptions {
+  /// [0, 1] quality gate: a model whose grouped-CV mean recall (CvSummary::mean_recall of the
+  /// grouped CV) is below this is published held (NewModel::hold_reason: staged, never
+  /// auto-activated, activated only by force). 0 = no gate.
+  double min_grouped_recall = kDefaultMinGroupedRecall;
+};
+
 /// Runs registry job `job_id` (kind "train", spec_json a TrainingSpec): loads the recordings
 /// from the registry, trains, publishes the model with its report (the job becomes succeeded
-/// in the same transaction) and, with auto_activate_margin, activates it when it wins. On
-/// failure the job ends failed (or cancelled) with the reason, and nothing is published.
+/// in the same transaction) — held with the reason when it fails the quality gate of `options`
+/// — and, with auto_activate_margin, activates it when it wins. On failure the job ends failed
+/// (or as control.stopRequest() says, when stopped) with the reason, and nothing is published.
 /// Returns the published version, or nullopt when the job did not succeed (see the job row).
-std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::int64_t job_id, JobControl& control);
+/// Throws InvalidArgument for a min_grouped_recall outside [0, 1], NotFoundError for an
+/// unknown job.
+std::optional<std::int64_t> runTrainingJob(registry::Registry& registry, std::int64_t job_id, JobControl& control,
+                                           const RunOptions& options = {});
 
 }  // namespace cep::trainer
