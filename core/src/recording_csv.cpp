@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "cep/core/error.hpp"
+#include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 
 namespace cep {
@@ -111,10 +112,10 @@ NumberStatus parseNumber(std::string_view cell, double& out) {
 /// What is wrong with the value of a metadata key whose values SPEC §3 fixes (kind, split), or "".
 std::string metadataValueProblem(std::string_view key, std::string_view value) {
   if (key == "kind" && !parseRecordingKind(value)) {
-    return "metadata kind '" + std::string(value) +
+    return "metadata kind '" + quoteExcerpt(value) +
            "' is not one of free_air, task_contact, control_contact, collision, mixed";
   }
-  if (key == "split" && !parseSplit(value)) return "metadata split '" + std::string(value) + "' is not train or test";
+  if (key == "split" && !parseSplit(value)) return "metadata split '" + quoteExcerpt(value) + "' is not train or test";
   return "";
 }
 
@@ -172,25 +173,25 @@ class CsvParser {
   void parseMetadata(std::string_view body, Recording& rec, std::vector<std::size_t>& meta_lines) {
     const std::size_t colon = body.find(':');
     if (colon == std::string_view::npos) {
-      fail("malformed metadata line '#" + std::string(body) +
+      fail("malformed metadata line '#" + quoteExcerpt(body) +
            "': a '#' line before the header must read '# key: value'");
     }
     const std::string_view key = trim(body.substr(0, colon));
     const std::string_view value = trim(body.substr(colon + 1));
     if (key.empty()) fail("malformed metadata line: empty key (expected '# key: value')");
     if (std::any_of(key.begin(), key.end(), [](char c) { return isBlank(c) || c == ','; })) {
-      fail("malformed metadata line: key '" + std::string(key) + "' contains a space, tab or comma");
+      fail("malformed metadata line: key '" + quoteExcerpt(key) + "' contains a space, tab or comma");
     }
     for (std::size_t i = 0; i < rec.metadata.size(); ++i) {
       if (rec.metadata[i].first == key) {
-        fail("duplicate metadata key '" + std::string(key) + "' (first given on line " +
+        fail("duplicate metadata key '" + quoteExcerpt(key) + "' (first given on line " +
              std::to_string(meta_lines[i]) + ")");
       }
     }
     if (key == "sample_rate_hz") {
       double hz = 0.0;
       if (parseNumber(value, hz) != NumberStatus::kOk || !(hz > 0.0)) {
-        fail("metadata sample_rate_hz '" + std::string(value) + "' is not a positive number");
+        fail("metadata sample_rate_hz '" + quoteExcerpt(value) + "' is not a positive number");
       }
     }
     if (const std::string problem = metadataValueProblem(key, value); !problem.empty()) fail(problem);
@@ -222,11 +223,11 @@ class CsvParser {
       if (name.empty()) fail("empty column name in the header (column " + std::to_string(position) + ")");
       const auto id = columnId(name);
       if (!id) {
-        fail("unknown column '" + std::string(name) + "' in the header (column " + std::to_string(position) +
+        fail("unknown column '" + quoteExcerpt(name) + "' in the header (column " + std::to_string(position) +
              "); valid columns: " + validColumnList());
       }
       if (position_of[*id] != 0) {
-        fail("duplicate column '" + std::string(name) + "' in the header (columns " +
+        fail("duplicate column '" + quoteExcerpt(name) + "' in the header (columns " +
              std::to_string(position_of[*id]) + " and " + std::to_string(position) + ")");
       }
       position_of[*id] = position;
@@ -280,14 +281,14 @@ class CsvParser {
     const std::string name(kColumnNames[col]);
     switch (status) {
       case NumberStatus::kEmpty: fail("empty cell in column '" + name + "'");
-      case NumberStatus::kNaN: fail("column '" + name + "' is NaN ('" + std::string(cell) + "')");
-      case NumberStatus::kInfinite: fail("column '" + name + "' is infinite ('" + std::string(cell) + "')");
+      case NumberStatus::kNaN: fail("column '" + name + "' is NaN ('" + quoteExcerpt(cell) + "')");
+      case NumberStatus::kInfinite: fail("column '" + name + "' is infinite ('" + quoteExcerpt(cell) + "')");
       case NumberStatus::kOutOfRange:
-        fail("column '" + name + "': '" + std::string(cell) + "' is out of the range of a double");
+        fail("column '" + name + "': '" + quoteExcerpt(cell) + "' is out of the range of a double");
       case NumberStatus::kNotANumber:
       case NumberStatus::kOk: break;
     }
-    fail("column '" + name + "': '" + std::string(cell) + "' is not a number");
+    fail("column '" + name + "': '" + quoteExcerpt(cell) + "' is not a number");
   }
 
   double numberCell(std::size_t col, std::string_view cell) const {
@@ -326,14 +327,14 @@ class CsvParser {
         if (!cell.empty()) {
           label = parseContactClass(cell);
           if (!label) {
-            fail("unknown label '" + std::string(cell) + "' in column 'label'; valid labels: " + validLabelList());
+            fail("unknown label '" + quoteExcerpt(cell) + "' in column 'label'; valid labels: " + validLabelList());
           }
         }
       } else if (col == kColEvent) {
         event = eventCell(cell);
       } else {
         force = numberCell(col, cell);
-        if (force < 0.0) fail("column 'contact_force': " + std::string(cell) + " N is negative (must be >= 0)");
+        if (force < 0.0) fail("column 'contact_force': " + quoteExcerpt(cell) + " N is negative (must be >= 0)");
       }
       if (comma != std::string_view::npos) start = comma + 1;
     }
@@ -363,10 +364,10 @@ class CsvParser {
     long long id = 0;
     auto [ptr, ec] = std::from_chars(begin, end, id);
     if (ec == std::errc() && ptr == end && id < 0) {
-      fail("column 'event': event id " + std::string(cell) + " is negative (must be a non-negative integer)");
+      fail("column 'event': event id " + quoteExcerpt(cell) + " is negative (must be a non-negative integer)");
     }
     if (ec != std::errc() || ptr != end || id > std::numeric_limits<int>::max()) {
-      fail("column 'event': '" + std::string(cell) + "' is not a non-negative integer event id");
+      fail("column 'event': '" + quoteExcerpt(cell) + "' is not a non-negative integer event id");
     }
     return static_cast<int>(id);
   }
@@ -402,20 +403,21 @@ void validateForWrite(const Recording& r) {
     if (key.empty() || std::any_of(key.begin(), key.end(), [](char c) {
           return c == ':' || c == ',' || c == '\n' || c == '\r' || isBlank(c);
         })) {
-      throw InvalidArgument("writeRecordingCsv: metadata key '" + key +
+      throw InvalidArgument("writeRecordingCsv: metadata key '" + quoteExcerpt(key) +
                             "' is empty or contains ':', ',', a line break or whitespace");
     }
     if (value.find_first_of("\r\n") != std::string::npos || trim(value).size() != value.size()) {
-      throw InvalidArgument("writeRecordingCsv: metadata value of '" + key +
+      throw InvalidArgument("writeRecordingCsv: metadata value of '" + quoteExcerpt(key) +
                             "' contains a line break or leading/trailing whitespace");
     }
     for (std::size_t k = 0; k < i; ++k) {
-      if (r.metadata[k].first == key) throw InvalidArgument("writeRecordingCsv: duplicate metadata key '" + key + "'");
+      if (r.metadata[k].first == key) throw InvalidArgument("writeRecordingCsv: duplicate metadata key '" + quoteExcerpt(key) + "'");
     }
     if (key == "sample_rate_hz") {
       double hz = 0.0;
       if (parseNumber(value, hz) != NumberStatus::kOk || !(hz > 0.0)) {
-        throw InvalidArgument("writeRecordingCsv: metadata sample_rate_hz '" + value + "' is not a positive number");
+        throw InvalidArgument("writeRecordingCsv: metadata sample_rate_hz '" + quoteExcerpt(value) +
+                              "' is not a positive number");
       }
     }
     if (const std::string problem = metadataValueProblem(key, value); !problem.empty()) {

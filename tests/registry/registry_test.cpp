@@ -19,8 +19,10 @@
 #include <stop_token>
 #include <thread>
 
+#include "cep/core/name_rule.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/core/sha256.hpp"
+#include "registry/counting_vfs.hpp"
 
 namespace cep::registry {
 namespace {
@@ -354,6 +356,126 @@ TEST(RegistryMigration, Version1DatabaseIsMigratedWithItsDataIntact) {
   EXPECT_EQ(again.checkIntegrity(), "");
 }
 
+/// A version-2 file with data in every table, including a model version counter ahead of the
+/// highest stored version (a version handed out and never committed must stay used).
+void writeVersion2File(const fs::path& path, const std::string& csv, const std::string& artifact) {
+  std::string v2 = kSchemaV1;
+  v2.replace(v2.find("PRAGMA user_version = 1;"), std::string("PRAGMA user_version = 1;").size(),
+             "ALTER TABLE jobs ADD COLUMN owner TEXT NOT NULL DEFAULT '';\nPRAGMA user_version = 2;");
+  rawSql(path, v2);
+  rawSql(path,
+         "INSERT INTO recordings (id, name, robot, task, kind, reference, split, contacts, sample_rate_hz, channels, "
+         "samples, has_ground_truth, sha256, bytes, content, imported_at) VALUES (4, 'fa', 'r1', 'pick', 'free_air', "
+         "'fa', 'test', 2, 100, 'fx,tau1,tau2', 10, 1, " +
+             sqlQuote(sha256Hex(csv)) + ", " + std::to_string(csv.size()) + ", CAST(" + sqlQuote(csv) +
+             " AS BLOB), '2026-01-01T00:00:00.000Z');"
+             "INSERT INTO task_references VALUES ('pick', 4);"
+             "INSERT INTO jobs (id, kind, spec_json, state, progress, log, created_at, owner) VALUES "
+             "(7, 'train', '{}', 'succeeded', 1, 'line 1\nline 2\n', '2026-01-01T00:00:01.000Z', 'host:12:34');"
+             "INSERT INTO models (version, method, params_json, channels, metrics_json, analysis_json, artifact, "
+             "artifact_sha256, artifact_bytes, report_html, created_at, status, job_id) VALUES (3, 'dbm', '{}', "
+             "'tau1', '{\"accuracy\": 1}', '{}', CAST(" +
+             sqlQuote(artifact) + " AS BLOB), " + sqlQuote(sha256Hex(artifact)) + ", " +
+             std::to_string(artifact.size()) +
+             ", '<html>v3</html>', '2026-01-01T00:00:03.000Z', 'active', 7);"
+             "UPDATE jobs SET model_version = 3 WHERE id = 7;"
+             "UPDATE sqlite_sequence SET seq = 5 WHERE name = 'models';"
+             "INSERT INTO model_recordings VALUES (3, 4, " +
+             sqlQuote(sha256Hex(csv)) +
+             ");"
+             "INSERT INTO audit_log (at, action, from_version, to_version, actor, reason) VALUES "
+             "('2026-01-01T00:00:03.500Z', 'activate', NULL, 3, 'cli:user', 'first');");
+}
+
+/// The column names of `table` in `path`.
+std::vector<std::string> columnsOf(const fs::path& path, const std::string& table) {
+  sqlite3* db = nullptr;
+  std::vector<std::string> out;
+  if (sqlite3_open(path.c_str(), &db) != SQLITE_OK) return out;
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(db, ("PRAGMA table_info(" + table + ")").c_str(), -1, &st, nullptr);
+  while (sqlite3_step(st) == SQLITE_ROW) out.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(st, 1)));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return out;
+}
+
+TEST(RegistryMigration, Version2DatabaseMovesItsBlobsIntoTheirOwnTables) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  const std::string csv = recordingCsv("free_air", 1);
+  const std::string artifact(100000, 'a');  // spans overflow pages
+  writeVersion2File(path, csv, artifact);
+  {
+    Registry r(path);
+    EXPECT_EQ(r.schemaVersion(), 3);
+    EXPECT_EQ(r.checkIntegrity(), "");
+    // Every blob kept, and readable through the registry.
+    EXPECT_EQ(r.recordingContent(4), csv);
+    EXPECT_EQ(r.recording(4)->split, Split::kTest);
+    EXPECT_EQ(r.recording(4)->kind, RecordingKind::kFreeAir);
+    EXPECT_EQ(r.modelArtifact(3), artifact);
+    EXPECT_EQ(r.modelReport(3), "<html>v3</html>");
+    EXPECT_EQ(r.jobLog(7), "line 1\nline 2\n");
+    EXPECT_EQ(r.job(7)->owner, "host:12:34");
+    EXPECT_EQ(r.job(7)->model_version, 3);
+    EXPECT_EQ(r.taskReference("pick"), 4);
+    const auto active = r.activeModel();
+    ASSERT_TRUE(active);
+    EXPECT_EQ(active->version, 3);
+    EXPECT_EQ(active->hold_reason, "");
+    EXPECT_EQ(active->metrics_json, R"({"accuracy": 1})");
+    ASSERT_EQ(active->training_recordings.size(), 1U);
+    EXPECT_EQ(active->training_recordings[0].first, 4);
+    EXPECT_EQ(r.auditLog().size(), 1U);
+    // The version counter survived the rebuild of the models table: 4 and 5 stay unused.
+    EXPECT_EQ(r.publishModel(newModel({4})), 6);
+    // At most one active model, still enforced by the rebuilt index.
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &raw), SQLITE_OK);
+    EXPECT_EQ(sqlite3_exec(raw, "UPDATE models SET status = 'active' WHERE version = 6", nullptr, nullptr, nullptr),
+              SQLITE_CONSTRAINT);
+    sqlite3_close(raw);
+    // Foreign keys still hold: a model of an unknown job is refused.
+    auto orphan = newModel({4}, 99);
+    EXPECT_THROW(r.publishModel(orphan), NotFoundError);
+  }
+  // The listed rows hold no blob any more.
+  const auto recordings = columnsOf(path, "recordings");
+  EXPECT_EQ(std::count(recordings.begin(), recordings.end(), "content"), 0);
+  const auto models = columnsOf(path, "models");
+  EXPECT_EQ(std::count(models.begin(), models.end(), "artifact"), 0);
+  EXPECT_EQ(std::count(models.begin(), models.end(), "report_html"), 0);
+  const auto jobs = columnsOf(path, "jobs");
+  EXPECT_EQ(std::count(jobs.begin(), jobs.end(), "log"), 0);
+  Registry again(path);
+  EXPECT_EQ(again.schemaVersion(), Registry::kSchemaVersion);
+  EXPECT_EQ(again.checkIntegrity(), "");
+  EXPECT_EQ(again.listModels().size(), 2U);
+}
+
+TEST(RegistryMigration, AFailingStepLeavesTheVersion2FileAsItWas) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  writeVersion2File(path, recordingCsv("free_air", 1), "art");
+  // A dangling reference (written with foreign keys off) fails the check before COMMIT, after
+  // every table was rebuilt.
+  rawSql(path, "UPDATE models SET job_id = 99 WHERE version = 3");
+  const std::string msg = messageOf<DataCorruptionError>([&] { Registry r(path); });
+  EXPECT_NE(msg.find("references a missing jobs row"), std::string::npos) << msg;
+  const auto recordings = columnsOf(path, "recordings");
+  EXPECT_EQ(std::count(recordings.begin(), recordings.end(), "content"), 1) << "the rebuild was rolled back";
+  EXPECT_TRUE(columnsOf(path, "recording_contents").empty());
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &st, nullptr);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(st, 0), 2);
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+}
+
 TEST(Registry, RejectsFileThatIsNotSqlite) {
   TempDir dir;
   const auto path = dir / "notes.txt";
@@ -361,7 +483,7 @@ TEST(Registry, RejectsFileThatIsNotSqlite) {
     std::ofstream out(path);
     for (int i = 0; i < 100; ++i) out << "this is a plain text file, not a database\n";
   }
-  const std::string msg = messageOf<RegistryError>([&] { Registry r(path); });
+  const std::string msg = messageOf<DataCorruptionError>([&] { Registry r(path); });
   EXPECT_NE(msg.find(path.string()), std::string::npos) << msg;
   EXPECT_NE(msg.find("not a database"), std::string::npos) << msg;
 }
@@ -1034,6 +1156,288 @@ TEST(RegistryModels, DatabaseAllowsAtMostOneActiveModel) {
   EXPECT_EQ(r.model(2)->status, ModelStatus::kStaged);
 }
 
+// ---- names, typed errors, request ids, late callers, held models -------------------------
+
+TEST(RegistryRecordings, NamesFollowTheNameRule) {
+  Registry r(":memory:");
+  const std::vector<std::string> bad = {"../../etc/evil", "a/b", "line\nbreak", std::string("nul\0byte", 8),
+                                        std::string(10000, 'n'), ".hidden", "-option", "", "with space"};
+  for (const auto& name : bad) {
+    const std::string msg = messageOf<InvalidArgument>([&] { r.importRecording(recordingCsv("free_air", 1), name); });
+    EXPECT_NE(msg.find("recording name"), std::string::npos) << msg;
+    EXPECT_LT(msg.size(), 400U) << "the name is quoted as a short excerpt";
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << "control characters are escaped: " << msg;
+  }
+  EXPECT_TRUE(r.listRecordings().empty());
+  const std::string longest(kMaxNameLength, 'x');
+  EXPECT_EQ(r.importRecording(recordingCsv("free_air", 1), longest).recording.name, longest);
+  EXPECT_EQ(r.importRecording(recordingCsv("free_air", 2), "free_air_0.v2-b").recording.name, "free_air_0.v2-b");
+}
+
+TEST(RegistryTaskReferences, TaskNamesFollowTheNameRule) {
+  Registry r(":memory:");
+  const auto fa = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+  EXPECT_THROW(r.setTaskReference("../pick", fa), InvalidArgument);
+  EXPECT_THROW(r.setTaskReference("pick\n", fa), InvalidArgument);
+  EXPECT_THROW(r.setTaskReference("", fa), InvalidArgument);
+  EXPECT_TRUE(r.taskReferences().empty());
+  // A recording without a kind is no reference either.
+  const auto plain = r.importRecording("t,tau1\n0,1\n0.5,2\n", "plain").recording.id;
+  const std::string msg = messageOf<InvalidArgument>([&] { r.setTaskReference("pick", plain); });
+  EXPECT_NE(msg.find("has no kind"), std::string::npos) << msg;
+}
+
+TEST(RegistryErrors, EachFailureHasItsOwnClass) {
+  Registry r(":memory:");
+  const auto rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+  const auto job = runningJob(r);
+  r.publishModel(newModel({rec}));
+  // Unknown things.
+  EXPECT_THROW(r.recordingContent(99), NotFoundError);
+  EXPECT_THROW(r.loadRecording(99), NotFoundError);
+  EXPECT_THROW(r.setTaskReference("pick", 99), NotFoundError);
+  EXPECT_THROW(r.startJob(99), NotFoundError);
+  EXPECT_THROW(r.updateJob(99, 0.5, ""), NotFoundError);
+  EXPECT_THROW(r.appendJobLog(99, "x"), NotFoundError);
+  EXPECT_THROW(r.jobLog(99), NotFoundError);
+  EXPECT_THROW(r.requestJobStop(99, "stop"), NotFoundError);
+  EXPECT_THROW(r.finishJob(99, JobState::kCancelled, "x"), NotFoundError);
+  EXPECT_THROW(r.finishJobIfActive(99, JobState::kCancelled, "x"), NotFoundError);
+  EXPECT_THROW(r.finishJobSucceeded(99), NotFoundError);
+  EXPECT_THROW(r.publishModel(newModel({rec}, 99)), NotFoundError);
+  EXPECT_THROW(r.modelArtifact(9), NotFoundError);
+  EXPECT_THROW(r.modelReport(9), NotFoundError);
+  EXPECT_THROW(r.activateModel(9, "test", ""), NotFoundError);
+  // State changes that are not allowed.
+  EXPECT_THROW(r.rollback("test", "nothing active"), ConflictError);
+  r.activateModel(1, "test", "");
+  EXPECT_THROW(r.activateModel(1, "test", "again"), ConflictError);
+  EXPECT_THROW(r.rollback("test", "nothing before"), ConflictError);
+  EXPECT_THROW(r.startJob(job), ConflictError);
+  r.finishJob(job, JobState::kFailed, "x");
+  EXPECT_THROW(r.finishJob(job, JobState::kCancelled, "again"), ConflictError);
+  EXPECT_THROW(r.requestJobStop(job, "stop"), ConflictError);
+  EXPECT_THROW(r.updateJob(job, 0.5, ""), ConflictError);
+  EXPECT_THROW(r.publishModel(newModel({rec}, job)), ConflictError);
+  // A name taken by other bytes: a conflict of its own kind.
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 2), "fa"), AlreadyExistsError);
+  // Every one of them is still a RegistryError for the catch sites that want any.
+  EXPECT_THROW(r.jobLog(99), RegistryError);
+  EXPECT_THROW(r.rollback("test", "nothing before"), RegistryError);
+}
+
+TEST(RegistryErrors, ABusyDatabaseIsAStorageErrorThatCanBeRetried) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  RegistryOptions quick;
+  quick.busy_timeout_ms = 50;
+  Registry r(path, quick);
+  r.publishModel(newModel({}));
+  sqlite3* other = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &other), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(other, "BEGIN IMMEDIATE", nullptr, nullptr, nullptr), SQLITE_OK);
+  try {
+    r.activateModel(1, "test", "");
+    ADD_FAILURE() << "activated while another connection held the write lock";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.cause(), StorageError::Cause::kBusy) << e.what();
+  }
+  EXPECT_EQ(r.listModels().size(), 1U) << "readers are not blocked (WAL)";
+  sqlite3_exec(other, "ROLLBACK", nullptr, nullptr, nullptr);
+  sqlite3_close(other);
+  r.activateModel(1, "test", "after the lock was released");
+  EXPECT_EQ(r.activeModel()->version, 1);
+}
+
+TEST(RegistryErrors, AStoredRecordingTheReaderRefusesIsDataCorruption) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  Registry r(path);
+  const auto id = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+  // Bytes that match their (updated) checksum but do not parse.
+  const std::string bad = "t,tau1\n0,1\n0,2\n";
+  rawSql(path, "UPDATE recording_contents SET csv = CAST(" + sqlQuote(bad) + " AS BLOB); UPDATE recordings SET sha256 = " +
+                   sqlQuote(sha256Hex(bad)));
+  EXPECT_EQ(r.recordingContent(id), bad);
+  const std::string msg = messageOf<DataCorruptionError>([&] { r.loadRecording(id); });
+  EXPECT_NE(msg.find("unreadable"), std::string::npos) << msg;
+  // A missing blob row is corruption too, not an unknown recording.
+  rawSql(path, "DELETE FROM recording_contents");
+  EXPECT_THROW(r.recordingContent(id), DataCorruptionError);
+}
+
+TEST(RegistryRequests, AnImportRetriedWithItsRequestIdReturnsTheFirstResult) {
+  Registry r(":memory:");
+  const WriteOptions once{.request_id = "upload-1", .still_wanted = {}};
+  const auto first = r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTrain, once);
+  EXPECT_FALSE(first.duplicate);
+  EXPECT_FALSE(first.replayed);
+  const auto again = r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTrain, once);
+  EXPECT_TRUE(again.replayed);
+  EXPECT_TRUE(again.duplicate);
+  EXPECT_EQ(again.recording.id, first.recording.id);
+  EXPECT_EQ(r.listRecordings().size(), 1U);
+  // The same id for another request: other bytes, another name, another split.
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 2), "fb", Split::kTrain, once), AlreadyExistsError);
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), "other", Split::kTrain, once), AlreadyExistsError);
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTest, once), AlreadyExistsError);
+  EXPECT_THROW(r.createJob("train", "{}", "", once), AlreadyExistsError);
+  EXPECT_EQ(r.listRecordings().size(), 1U);
+  EXPECT_TRUE(r.listJobs().empty());
+  // A new id for bytes stored before: the duplicate, and the id is recorded with it.
+  const WriteOptions second{.request_id = "upload-2", .still_wanted = {}};
+  const auto dup = r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTrain, second);
+  EXPECT_TRUE(dup.duplicate);
+  EXPECT_FALSE(dup.replayed);
+  EXPECT_TRUE(r.importRecording(recordingCsv("free_air", 1), "fa", Split::kTrain, second).replayed);
+  // A request id follows the name rule.
+  EXPECT_THROW(r.importRecording(recordingCsv("free_air", 3), "fc", Split::kTrain, {.request_id = "a b"}),
+               InvalidArgument);
+}
+
+TEST(RegistryRequests, AJobRetriedWithItsRequestIdIsCreatedOnce) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  const WriteOptions once{.request_id = "3f0c9a4e-6f1d-4e57-9a62-1c2b3d4e5f60", .still_wanted = {}};
+  bool replayed = true;
+  std::int64_t id = 0;
+  {
+    Registry r(path);
+    id = r.createJob("train", R"({"folds": 3})", "host:1", once, &replayed);
+    EXPECT_FALSE(replayed);
+  }
+  Registry r(path);  // the id is stored: a retry after a restart finds it
+  EXPECT_EQ(r.createJob("train", R"({"folds": 3})", "host:2", once, &replayed), id);
+  EXPECT_TRUE(replayed);
+  EXPECT_EQ(r.listJobs().size(), 1U);
+  EXPECT_THROW(r.createJob("train", R"({"folds": 4})", "host:2", once, &replayed), AlreadyExistsError);
+  EXPECT_EQ(r.listJobs().size(), 1U);
+  // Calls that take no request id refuse one rather than ignore it.
+  EXPECT_THROW(r.finishJob(id, JobState::kCancelled, "x", once), InvalidArgument);
+  EXPECT_THROW(r.rollback("test", "x", once), InvalidArgument);
+  EXPECT_EQ(r.job(id)->state, JobState::kQueued);
+}
+
+/// One mutating call per name, on a registry prepared with a recording, two models (2 active,
+/// activated from 1) and a queued job.
+struct LateCallFixture {
+  Registry r{":memory:"};
+  std::int64_t rec = 0, job = 0;
+  LateCallFixture() {
+    rec = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
+    r.publishModel(newModel({rec}));
+    r.activateModel(1, "test", "v1");
+    r.publishModel(newModel({rec}));
+    r.activateModel(2, "test", "v2");
+    job = r.createJob("train", "{}");
+  }
+  void call(const std::string& op, const WriteOptions& w) {
+    if (op == "import") r.importRecording(recordingCsv("task_contact", 9), "new", Split::kUnassigned, w);
+    if (op == "create_job") r.createJob("train", "{}", "", w);
+    if (op == "activate") r.activateModel(1, "test", "back to v1", false, w);
+    if (op == "rollback") r.rollback("test", "undo", w);
+    if (op == "finish_job") r.finishJob(job, JobState::kCancelled, "cancelled by test", w);
+    if (op == "stop_job") r.requestJobStop(job, "cancel requested", w);
+    if (op == "task_reference") r.setTaskReference("pick", rec, w);
+  }
+};
+
+class RegistryLateCallTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RegistryLateCallTest, ACallerThatNoLongerWantsTheChangeChangesNothing) {
+  LateCallFixture f;
+  const std::string before = describe(f.r) + f.r.jobLog(f.job);
+  int asked = 0;
+  const WriteOptions late{.request_id = "", .still_wanted = [&] {
+                            ++asked;
+                            return false;
+                          }};
+  const std::string msg = messageOf<AbandonedError>([&] { f.call(GetParam(), late); });
+  EXPECT_NE(msg.find("nothing was changed"), std::string::npos) << msg;
+  EXPECT_EQ(asked, 1);
+  EXPECT_EQ(describe(f.r) + f.r.jobLog(f.job), before);
+  EXPECT_EQ(f.r.checkIntegrity(), "");
+  // Wanted, the same call goes through.
+  f.call(GetParam(), {.request_id = "", .still_wanted = [] { return true; }});
+  EXPECT_NE(describe(f.r) + f.r.jobLog(f.job), before);
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryMutation, RegistryLateCallTest,
+                         ::testing::Values("import", "create_job", "activate", "rollback", "finish_job", "stop_job",
+                                           "task_reference"));
+
+TEST(RegistryModels, AHeldModelIsNeverActivatedWithoutForce) {
+  Registry r(":memory:");
+  r.publishModel(newModel({}));
+  r.activateModel(1, "test", "v1");
+  NewModel held = newModel({});
+  held.hold_reason = "grouped-CV mean recall 0.00 % is below the quality floor of 50.00 %";
+  held.activate = NewModel::Activation{"auto", "better", 1};
+  EXPECT_EQ(r.publishModel(held), 2);
+  EXPECT_EQ(r.model(2)->status, ModelStatus::kStaged) << "a held model is not activated by its publish";
+  EXPECT_EQ(r.model(2)->hold_reason, held.hold_reason);
+  EXPECT_EQ(r.activeModel()->version, 1);
+  EXPECT_EQ(r.auditLog().size(), 1U);
+
+  const std::string msg = messageOf<ConflictError>([&] { r.activateModel(2, "ops", "try"); });
+  EXPECT_NE(msg.find("held"), std::string::npos) << msg;
+  EXPECT_NE(msg.find(held.hold_reason), std::string::npos) << msg;
+  EXPECT_EQ(r.activeModel()->version, 1);
+
+  r.activateModel(2, "ops", "needed anyway", /*force=*/true);
+  EXPECT_EQ(r.activeModel()->version, 2);
+  EXPECT_EQ(r.model(2)->hold_reason, held.hold_reason) << "the reason stays with the model";
+  const AuditEntry last = r.auditLog().back();
+  EXPECT_EQ(last.actor, "ops");
+  EXPECT_EQ(last.reason, "needed anyway; forced past hold: " + held.hold_reason);
+  // force on a model that is not held changes nothing in the audit reason.
+  r.activateModel(1, "ops", "back", /*force=*/true);
+  EXPECT_EQ(r.auditLog().back().reason, "back");
+}
+
+TEST(RegistryListings, ReadNoRecordingContentArtifactReportOrLog) {
+  TempDir dir;
+  const auto path = dir / "cep.db";
+  std::size_t blob_bytes = 0;
+  {
+    Registry r(path);
+    std::vector<std::int64_t> recs;
+    for (int i = 0; i < 4; ++i) {  // about 1 MB each
+      std::string csv = "# kind: free_air\nt,tau1,tau2\n";
+      for (int k = 0; k < 40000; ++k) csv += std::to_string(k) + "e-3," + std::to_string(i + k % 97) + ".25,0.5\n";
+      blob_bytes += csv.size();
+      recs.push_back(r.importRecording(csv, "big_" + std::to_string(i)).recording.id);
+    }
+    for (int i = 0; i < 3; ++i) {
+      const auto job = runningJob(r);
+      r.appendJobLog(job, std::string(300000, 'l'));
+      NewModel m = newModel(recs, job, std::string(1000000, static_cast<char>('a' + i)));
+      m.report_html = std::string(300000, 'r');
+      r.publishModel(m);
+      blob_bytes += 1600000;
+    }
+  }
+  test::CountingVfs vfs;
+  Registry r(path);
+  const std::uint64_t opened = vfs.bytesRead();
+  const auto recordings = r.listRecordings();
+  const auto jobs = r.listJobs();
+  const auto models = r.listModels();
+  const auto one = r.recording(2);
+  const auto model = r.model(2);
+  const std::uint64_t listed = vfs.bytesRead() - opened;
+  ASSERT_EQ(recordings.size(), 4U);
+  ASSERT_EQ(jobs.size(), 3U);
+  ASSERT_EQ(models.size(), 3U);
+  ASSERT_TRUE(one && model);
+  // A few pages of rows (4 KiB each), however large the stored blobs are (about 9 MB here).
+  EXPECT_LT(listed, 128U * 1024U) << "listings read " << listed << " bytes of " << blob_bytes << " stored blob bytes";
+  // The counter does see blob reads.
+  const std::uint64_t before = vfs.bytesRead();
+  EXPECT_EQ(r.modelArtifact(2).size(), 1000000U);
+  EXPECT_GE(vfs.bytesRead() - before, 1000000U);
+}
+
 // ---- fault injection -----------------------------------------------------------------------
 
 /// A registry whose fault hook throws at `armed` (when non-empty), prepared with two models
@@ -1076,33 +1480,8 @@ struct FaultFixture {
 
 class RegistryFaultTest : public ::testing::TestWithParam<std::string> {};
 
-TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
-  FaultFixture f;
-  const std::string before = describe(f.r);
-  *f.armed = GetParam();
-  f.seen.clear();
-  const std::string point = GetParam();
-  if (point == "import:before_commit") {
-    EXPECT_THROW(f.r.importRecording(recordingCsv("task_contact", 9), "new"), InjectedFault);
-  } else if (point.rfind("publish:", 0) == 0) {
-    EXPECT_THROW(f.r.publishModel(f.publishing()), InjectedFault);
-  } else if (point == "activate:before_commit") {
-    EXPECT_THROW(f.r.activateModel(1, "test", "back to v1"), InjectedFault);
-  } else if (point == "rollback:before_commit") {
-    EXPECT_THROW(f.r.rollback("test", "undo"), InjectedFault);
-  } else {
-    FAIL() << "no operation for " << point;
-  }
-  ASSERT_FALSE(f.seen.empty());
-  EXPECT_EQ(f.seen.back(), point);  // the hook really ran at that point
-  EXPECT_EQ(describe(f.r), before);
-  EXPECT_EQ(f.r.checkIntegrity(), "");
-  // A fresh connection sees the same.
-  Registry other(f.dir / "cep.db");
-  EXPECT_EQ(describe(other), before);
-
-  // Disarmed, the same operation goes through.
-  f.armed->clear();
+/// The operation that passes `point`.
+void runThrough(FaultFixture& f, const std::string& point) {
   if (point == "import:before_commit") {
     EXPECT_FALSE(f.r.importRecording(recordingCsv("task_contact", 9), "new").duplicate);
   } else if (point.rfind("publish:", 0) == 0) {
@@ -1110,15 +1489,48 @@ TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
     EXPECT_EQ(f.r.activeModel()->version, 3);  // publishing() auto-activates
   } else if (point == "activate:before_commit") {
     f.r.activateModel(1, "test", "back to v1");
-  } else {
+  } else if (point == "rollback:before_commit") {
     EXPECT_EQ(f.r.rollback("test", "undo"), 1);
+  } else if (point == "create_job:before_commit") {
+    f.r.createJob("train", "{}");
+  } else if (point == "finish_job:before_commit") {
+    f.r.finishJob(f.job, JobState::kCancelled, "cancelled by test");
+  } else if (point == "stop_job:before_commit") {
+    f.r.requestJobStop(f.job, "cancel requested");
+  } else if (point == "task_reference:before_commit") {
+    f.r.setTaskReference("place", f.rec);
+  } else {
+    FAIL() << "no operation for " << point;
   }
-  EXPECT_NE(describe(f.r), before);
+}
+
+TEST_P(RegistryFaultTest, ThrowingHookLeavesTheDatabaseUnchanged) {
+  FaultFixture f;
+  const auto state = [&](const Registry& r) { return describe(r) + r.jobLog(f.job); };
+  const std::string before = state(f.r);
+  *f.armed = GetParam();
+  f.seen.clear();
+  const std::string point = GetParam();
+  EXPECT_THROW(runThrough(f, point), InjectedFault);
+  ASSERT_FALSE(f.seen.empty());
+  EXPECT_EQ(f.seen.back(), point);  // the hook really ran at that point
+  EXPECT_EQ(state(f.r), before);
+  EXPECT_EQ(f.r.checkIntegrity(), "");
+  // A fresh connection sees the same.
+  Registry other(f.dir / "cep.db");
+  EXPECT_EQ(state(other), before);
+
+  // Disarmed, the same operation goes through.
+  f.armed->clear();
+  runThrough(f, point);
+  EXPECT_NE(state(f.r), before);
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryPoint, RegistryFaultTest,
                          ::testing::Values("import:before_commit", "publish:model_row", "publish:activate",
-                                           "publish:before_commit", "activate:before_commit", "rollback:before_commit"),
+                                           "publish:before_commit", "activate:before_commit", "rollback:before_commit",
+                                           "create_job:before_commit", "finish_job:before_commit",
+                                           "stop_job:before_commit", "task_reference:before_commit"),
                          [](const auto& param_info) {
                            std::string n = param_info.param;
                            for (char& c : n) {

@@ -95,12 +95,12 @@ struct WriteOptions {
   /// non-empty id). It is stored in the same transaction as the change; a later call with the
   /// same id and the same request returns the first call's result and writes nothing; the same
   /// id with another request throws AlreadyExistsError. "" = none.
-  std::string request_id;
+  std::string request_id{};
   /// Asked inside the write transaction just before COMMIT (after the fault hook): false rolls
   /// the change back and the call throws AbandonedError. The gRPC edge passes "the client's
   /// deadline has not passed and it has not cancelled", so a late request changes nothing.
   /// Runs with the object's mutex held: it must not use this Registry. Empty = always wanted.
-  std::function<bool()> still_wanted;
+  std::function<bool()> still_wanted{};
 };
 
 /// A recording as the registry knows it (content stored separately, see recordingContent()).
