@@ -97,14 +97,16 @@ target_compile_definitions(cep_trainer_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_S
 gtest_discover_tests(cep_trainer_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # End-to-end tests of the trainer service: a real `cep-trainer serve` process on 127.0.0.1
-# with a real SQLite file, driven through the generated gRPC stubs.
+# with a real SQLite file, driven through the generated gRPC stubs; and every error path
+# against an in-process server (SQLite for writing behind the registry's back).
 add_executable(cep_trainer_service_tests
   support/test_data.cpp
   trainer/trainer_service_test.cpp
+  trainer/trainer_service_errors_test.cpp
 )
 target_include_directories(cep_trainer_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::proto cep::registry cep::core
-  GTest::gtest GTest::gtest_main cep::build_flags)
+  GTest::gtest GTest::gtest_main SQLite::SQLite3 cep::build_flags)
 target_compile_definitions(cep_trainer_service_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_trainer_service_tests cep-trainer)
 gtest_discover_tests(cep_trainer_service_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
