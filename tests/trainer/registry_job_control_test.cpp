@@ -67,5 +67,45 @@ TEST_F(RegistryJobControlTest, CancelledByTheFlagOrByTheRowEndingElsewhere) {
   EXPECT_EQ(c.ended, 1) << "reported once";
 }
 
+/// A control that was asked to stop before the job ran, the way a trainer's shutdown asks.
+class StoppedControl final : public RegistryJobControl {
+ public:
+  StoppedControl(registry::Registry& reg, std::int64_t job, const std::atomic<bool>& cancel, StopRequest stop)
+      : RegistryJobControl(reg, job, cancel), stop_(std::move(stop)) {}
+  StopRequest stopRequest() const override { return stop_; }
+
+ private:
+  StopRequest stop_;
+};
+
+TEST(RunTrainingJob, AStoppedJobEndsAsItsControlSays) {
+  registry::Registry reg(":memory:");
+  reg.importRecording("# kind: free_air\nt,tau1\n0,1\n0.5,2\n", "fa", Split::kTrain);
+  const std::atomic<bool> stopped{true};
+  const std::int64_t interrupted = reg.createJob("train", "{}");
+  StoppedControl shutdown(reg, interrupted, stopped, {registry::JobState::kInterrupted, "interrupted: the trainer shut down"});
+  EXPECT_FALSE(runTrainingJob(reg, interrupted, shutdown));
+  EXPECT_EQ(reg.job(interrupted)->state, registry::JobState::kInterrupted);
+  EXPECT_EQ(reg.job(interrupted)->error, "interrupted: the trainer shut down");
+  // Without a reason of its own, a stopped job is cancelled with the checkpoint's message.
+  const std::int64_t cancelled = reg.createJob("train", "{}");
+  RegistryJobControl plain(reg, cancelled, stopped);
+  EXPECT_FALSE(runTrainingJob(reg, cancelled, plain));
+  EXPECT_EQ(reg.job(cancelled)->state, registry::JobState::kCancelled);
+  EXPECT_EQ(reg.job(cancelled)->error, "cep: training job cancelled");
+  EXPECT_TRUE(reg.listModels().empty());
+}
+
+TEST(RunTrainingJob, RefusesAQualityFloorOutsideZeroToOne) {
+  registry::Registry reg(":memory:");
+  const std::int64_t job = reg.createJob("train", "{}");
+  const std::atomic<bool> cancel{false};
+  RegistryJobControl control(reg, job, cancel);
+  EXPECT_THROW(runTrainingJob(reg, job, control, {.min_grouped_recall = 1.5}), InvalidArgument);
+  EXPECT_THROW(runTrainingJob(reg, job, control, {.min_grouped_recall = -0.1}), InvalidArgument);
+  EXPECT_EQ(reg.job(job)->state, registry::JobState::kQueued) << "refused before the job started";
+  EXPECT_THROW(runTrainingJob(reg, 99, control), registry::NotFoundError);
+}
+
 }  // namespace
 }  // namespace cep::trainer
