@@ -11,8 +11,8 @@
 #include <mutex>
 #include <optional>
 #include <set>
-#include <string_view>
 #include <sstream>
+#include <string_view>
 #include <system_error>
 #include <vector>
 
@@ -564,9 +564,9 @@ struct Registry::Impl {
       std::error_code ec;
       std::filesystem::create_directories(p.parent_path(), ec);
       if (ec) {
-        throw StorageError("registry " + p.string() + ": cannot create directory " + p.parent_path().string() + ": " +
-                               ec.message(),
-                           StorageError::Cause::kFailure);
+        throw StorageError(
+            "registry " + p.string() + ": cannot create directory " + p.parent_path().string() + ": " + ec.message(),
+            StorageError::Cause::kFailure);
       }
     }
     return Database(p.string());
@@ -923,7 +923,8 @@ std::string Registry::recordingContent(std::int64_t id) const {
   st.bind(1, id);
   if (!st.step()) throw NotFoundError("registry: unknown recording " + std::to_string(id));
   if (st.columnInt(2) != 0) {
-    throw DataCorruptionError("registry: recording " + std::to_string(id) + ": its content is missing (corrupt database)");
+    throw DataCorruptionError("registry: recording " + std::to_string(id) +
+                              ": its content is missing (corrupt database)");
   }
   std::string content = st.columnBlob(0);
   if (sha256Hex(content) != st.columnText(1)) {
@@ -947,8 +948,8 @@ Recording Registry::loadRecording(std::int64_t id) const {
   } catch (const RecordingError& e) {
     // The bytes match their checksum, so the reader changed since the import, or the import
     // was made by a build that let this through.
-    throw DataCorruptionError("registry: recording " + std::to_string(id) + ": the stored content is unreadable: " +
-                              reason(e));
+    throw DataCorruptionError("registry: recording " + std::to_string(id) +
+                              ": the stored content is unreadable: " + reason(e));
   }
 }
 

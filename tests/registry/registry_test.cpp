@@ -639,7 +639,8 @@ TEST(RegistryTaskReferences, MustBeAnExistingRecordingWithoutHumanContact) {
   r.setTaskReference("pick", fa2);  // replaces
   r.setTaskReference("place", fa1);
   EXPECT_EQ(r.taskReference("pick"), fa2);
-  const std::vector<std::pair<std::string, std::int64_t>> expected = {{"pick", fa2}, {"place", fa1}, {"press", task_run}};
+  const std::vector<std::pair<std::string, std::int64_t>> expected = {
+      {"pick", fa2}, {"place", fa1}, {"press", task_run}};
   EXPECT_EQ(r.taskReferences(), expected);
 }
 
@@ -1160,8 +1161,9 @@ TEST(RegistryModels, DatabaseAllowsAtMostOneActiveModel) {
 
 TEST(RegistryRecordings, NamesFollowTheNameRule) {
   Registry r(":memory:");
-  const std::vector<std::string> bad = {"../../etc/evil", "a/b", "line\nbreak", std::string("nul\0byte", 8),
-                                        std::string(10000, 'n'), ".hidden", "-option", "", "with space"};
+  const std::vector<std::string> bad = {
+      "../../etc/evil", "a/b", "line\nbreak", std::string("nul\0byte", 8), std::string(10000, 'n'), ".hidden",
+      "-option",        "",    "with space"};
   for (const auto& name : bad) {
     const std::string msg = messageOf<InvalidArgument>([&] { r.importRecording(recordingCsv("free_air", 1), name); });
     EXPECT_NE(msg.find("recording name"), std::string::npos) << msg;
@@ -1256,8 +1258,8 @@ TEST(RegistryErrors, AStoredRecordingTheReaderRefusesIsDataCorruption) {
   const auto id = r.importRecording(recordingCsv("free_air", 1), "fa").recording.id;
   // Bytes that match their (updated) checksum but do not parse.
   const std::string bad = "t,tau1\n0,1\n0,2\n";
-  rawSql(path, "UPDATE recording_contents SET csv = CAST(" + sqlQuote(bad) + " AS BLOB); UPDATE recordings SET sha256 = " +
-                   sqlQuote(sha256Hex(bad)));
+  rawSql(path, "UPDATE recording_contents SET csv = CAST(" + sqlQuote(bad) +
+                   " AS BLOB); UPDATE recordings SET sha256 = " + sqlQuote(sha256Hex(bad)));
   EXPECT_EQ(r.recordingContent(id), bad);
   const std::string msg = messageOf<DataCorruptionError>([&] { r.loadRecording(id); });
   EXPECT_NE(msg.find("unreadable"), std::string::npos) << msg;

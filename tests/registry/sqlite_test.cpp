@@ -2,7 +2,10 @@
 #include "../../registry/src/sqlite.hpp"
 
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
+#include <cstdio>
+#include <optional>
 #include <string>
 
 namespace cep::registry::sqlite {
@@ -127,6 +130,47 @@ TEST(SqliteDatabase, OpenFailureNamesThePath) {
   const std::string msg = errorOf([] { Database db("/nonexistent-cep-dir/sub/x.db"); });
   EXPECT_NE(msg.find("/nonexistent-cep-dir/sub/x.db"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unable to open"), std::string::npos) << msg;
+}
+
+TEST(SqliteErrors, ResultCodesChooseTheErrorClass) {
+  const auto causeOf = [](int rc) -> std::optional<StorageError::Cause> {
+    try {
+      throwFor(rc, "sqlite: test");
+    } catch (const StorageError& e) {
+      return e.cause();
+    } catch (const RegistryError&) {
+    }
+    return std::nullopt;
+  };
+  EXPECT_EQ(causeOf(SQLITE_BUSY), StorageError::Cause::kBusy);
+  EXPECT_EQ(causeOf(SQLITE_BUSY_SNAPSHOT), StorageError::Cause::kBusy);  // extended codes by their primary code
+  EXPECT_EQ(causeOf(SQLITE_LOCKED), StorageError::Cause::kBusy);
+  EXPECT_EQ(causeOf(SQLITE_FULL), StorageError::Cause::kFull);
+  EXPECT_EQ(causeOf(SQLITE_IOERR_READ), StorageError::Cause::kFailure);
+  EXPECT_EQ(causeOf(SQLITE_CANTOPEN), StorageError::Cause::kFailure);
+  EXPECT_THROW(throwFor(SQLITE_CORRUPT, "sqlite: test"), DataCorruptionError);
+  EXPECT_THROW(throwFor(SQLITE_NOTADB, "sqlite: test"), DataCorruptionError);
+  EXPECT_EQ(errorOf([] { throwFor(SQLITE_FULL, "sqlite: insert: database or disk is full"); }),
+            "cep: sqlite: insert: database or disk is full");
+}
+
+TEST(SqliteErrors, ABusyWriterGetsABusyStorageError) {
+  // Two connections need a file.
+  const std::string path = ::testing::TempDir() + "cep_sqlite_busy_test.db";
+  std::remove(path.c_str());
+  Database first(path);
+  Database second(path);
+  second.setBusyTimeout(20);
+  first.exec("PRAGMA journal_mode=WAL");
+  Transaction holding(first);
+  try {
+    Transaction blocked(second);
+    ADD_FAILURE() << "a second writer got the lock";
+  } catch (const StorageError& e) {
+    EXPECT_EQ(e.cause(), StorageError::Cause::kBusy) << e.what();
+  }
+  holding.rollback();
+  std::remove(path.c_str());
 }
 
 }  // namespace

@@ -83,7 +83,8 @@ TEST(RunTrainingJob, AStoppedJobEndsAsItsControlSays) {
   reg.importRecording("# kind: free_air\nt,tau1\n0,1\n0.5,2\n", "fa", Split::kTrain);
   const std::atomic<bool> stopped{true};
   const std::int64_t interrupted = reg.createJob("train", "{}");
-  StoppedControl shutdown(reg, interrupted, stopped, {registry::JobState::kInterrupted, "interrupted: the trainer shut down"});
+  StoppedControl shutdown(reg, interrupted, stopped,
+                          {registry::JobState::kInterrupted, "interrupted: the trainer shut down"});
   EXPECT_FALSE(runTrainingJob(reg, interrupted, shutdown));
   EXPECT_EQ(reg.job(interrupted)->state, registry::JobState::kInterrupted);
   EXPECT_EQ(reg.job(interrupted)->error, "interrupted: the trainer shut down");

@@ -163,9 +163,8 @@ grpc::Status rollbackWith(pb::Registry::Stub& stub, std::chrono::milliseconds de
   return stub.Rollback(&context, request, &response);
 }
 
-grpc::Status cancelWith(pb::Trainer::Stub& stub, std::int64_t job, const std::string& actor,
-                        const std::string& reason, pb::CancelJobResponse* response,
-                        std::chrono::milliseconds deadline = 10s) {
+grpc::Status cancelWith(pb::Trainer::Stub& stub, std::int64_t job, const std::string& actor, const std::string& reason,
+                        pb::CancelJobResponse* response, std::chrono::milliseconds deadline = 10s) {
   grpc::ClientContext context;
   setDeadline(context, deadline);
   pb::CancelJobRequest request;
@@ -246,7 +245,8 @@ class TrainerServiceErrors : public ::testing::Test {
   std::string state() const {
     registry::Registry r(db());
     std::ostringstream o;
-    for (const auto& rec : r.listRecordings()) o << "recording " << rec.id << ' ' << rec.name << ' ' << rec.sha256 << '\n';
+    for (const auto& rec : r.listRecordings())
+      o << "recording " << rec.id << ' ' << rec.name << ' ' << rec.sha256 << '\n';
     for (const auto& j : r.listJobs()) {
       o << "job " << j.id << ' ' << toString(j.state) << " '" << j.error << "' log '" << r.jobLog(j.id) << "'\n";
     }
@@ -329,7 +329,8 @@ TEST_F(TrainerServiceErrors, ListingsReadNoRecordingContentOrArtifacts) {
   ASSERT_EQ(listModels(*c.registry).size(), 2U);
   listJobs(*c.trainer);
   const std::uint64_t listed = vfs.bytesRead() - before;
-  EXPECT_LT(listed, 128U * 1024U) << "the listings read " << listed << " bytes; " << stored << " bytes of blobs are stored";
+  EXPECT_LT(listed, 128U * 1024U) << "the listings read " << listed << " bytes; " << stored
+                                  << " bytes of blobs are stored";
   stop();  // the server's connections close before the VFS goes
 }
 
@@ -400,7 +401,9 @@ struct LateCall {
   std::string point;  ///< the registry fault hook point just before that call's COMMIT
 };
 
-void PrintTo(const LateCall& call, std::ostream* out) { *out << call.rpc << " at " << call.point; }
+void PrintTo(const LateCall& call, std::ostream* out) {
+  *out << call.rpc << " at " << call.point;
+}
 
 class TrainerServiceLateCall : public TrainerServiceErrors, public ::testing::WithParamInterface<LateCall> {
  protected:

@@ -101,7 +101,7 @@ struct UploadOptions {
 };
 
 inline grpc::Status upload(pb::Trainer::Stub& stub, const std::string& name, const std::string& csv,
-                    pb::UploadRecordingResponse* response, const UploadOptions& o = {}) {
+                           pb::UploadRecordingResponse* response, const UploadOptions& o = {}) {
   grpc::ClientContext context;
   setDeadline(context, o.deadline);
   auto writer = stub.UploadRecording(&context, response);
@@ -136,7 +136,7 @@ inline grpc::Status startTraining(pb::Trainer::Stub& stub, const std::string& sp
 
 /// WatchJob until the stream ends (the job is final) or `timeout`.
 inline grpc::Status watchJob(pb::Trainer::Stub& stub, std::int64_t job_id, std::vector<pb::JobProgress>* messages,
-                      std::chrono::milliseconds timeout = 40s) {
+                             std::chrono::milliseconds timeout = 40s) {
   grpc::ClientContext context;
   setDeadline(context, timeout);
   pb::WatchJobRequest request;

@@ -258,7 +258,7 @@ struct Shared {
   std::deque<std::int64_t> queue;
   std::optional<std::int64_t> current;  ///< the job the worker runs
   std::atomic<bool> cancel_current{false};
-  StopRequest stop_request;             ///< how the current job ends once cancel_current stopped it (under mu)
+  StopRequest stop_request;  ///< how the current job ends once cancel_current stopped it (under mu)
   bool stopping = false;
 
   /// Sleeps one poll period; true when the server is shutting down.
@@ -367,7 +367,9 @@ class TrainerService final : public pb::Trainer::Service {
       const registry::ImportResult result =
           s_.registry->importRecording(csv, header.name(), split, callerWrite(*context, header.request_id()));
       spdlog::info("UploadRecording: '{}' ({} bytes) -> recording {}{}", header.name(), csv.size(), result.recording.id,
-                   result.replayed ? " (a retry)" : result.duplicate ? " (duplicate)" : "");
+                   result.replayed    ? " (a retry)"
+                   : result.duplicate ? " (duplicate)"
+                                      : "");
       toProto(result.recording, response->mutable_recording());
       response->set_duplicate(result.duplicate);
       response->set_replayed(result.replayed);
@@ -518,12 +520,10 @@ class RegistryService final : public pb::Registry::Service {
     return guarded("ActivateModel", [&] {
       const auto before = s_.registry->activeModel();
       const std::string actor = actorOf(request->actor(), *context);
-      s_.registry->activateModel(request->version(), actor, request->reason(), request->force(),
-                                 callerWrite(*context));
+      s_.registry->activateModel(request->version(), actor, request->reason(), request->force(), callerWrite(*context));
       spdlog::info("ActivateModel: version {} active (was {}), by {}{}", request->version(),
                    before ? std::to_string(before->version) : "none", actor, request->force() ? ", forced" : "");
-      toProto(found(s_.registry->model(request->version()), modelName(request->version())),
-              response->mutable_model());
+      toProto(found(s_.registry->model(request->version()), modelName(request->version())), response->mutable_model());
       response->set_previous_version(before ? before->version : 0);
       return grpc::Status::OK;
     });
@@ -757,7 +757,8 @@ void TrainerServer::shutdown() {
   if (d.worker.joinable()) d.worker.join();
   for (const std::int64_t id : queued) {
     try {
-      s.registry->finishJobIfActive(id, JobState::kInterrupted, "interrupted: the trainer shut down before the job started");
+      s.registry->finishJobIfActive(id, JobState::kInterrupted,
+                                    "interrupted: the trainer shut down before the job started");
     } catch (const std::exception& e) {
       spdlog::warn("job {}: {}", id, e.what());
     }

@@ -926,12 +926,11 @@ std::string decideActivation(const registry::Registry& registry, const TrainingS
     return "not activated: grouped CV mean recall " + fixed(100 * mine, 2) + " % does not beat v" +
            std::to_string(active_before->version) + "'s " + fixed(100 * *theirs, 2) + " % by the margin";
   }
-  const std::string why = active_before
-                              ? "auto: grouped CV mean recall " + fixed(100 * mine, 2) + " % vs " +
-                                    (theirs ? fixed(100 * *theirs, 2) + " %" : std::string("unknown")) + " of v" +
-                                    std::to_string(active_before->version) + " (margin " +
-                                    fixed(100 * *spec.auto_activate_margin, 2) + " points)"
-                              : "auto: first model";
+  const std::string why = active_before ? "auto: grouped CV mean recall " + fixed(100 * mine, 2) + " % vs " +
+                                              (theirs ? fixed(100 * *theirs, 2) + " %" : std::string("unknown")) +
+                                              " of v" + std::to_string(active_before->version) + " (margin " +
+                                              fixed(100 * *spec.auto_activate_margin, 2) + " points)"
+                                        : "auto: first model";
   nm.activate = registry::NewModel::Activation{
       spec.actor, why, active_before ? std::optional<std::int64_t>(active_before->version) : std::nullopt};
   return "activated: " + why;

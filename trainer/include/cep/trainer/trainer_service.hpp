@@ -51,7 +51,8 @@ class TrainerServer {
   /// Graceful and bounded: new calls are refused, open streams end (UNAVAILABLE), running
   /// calls get Options::shutdown_grace_ms, the running job stops at its next checkpoint and
   /// ends interrupted ("interrupted: the trainer shut down"; cancelled if a CancelJob came
-  /// first), queued jobs end interrupted, the worker is joined. Idempotent; safe to call from another thread than start().
+  /// first), queued jobs end interrupted, the worker is joined. Idempotent; safe to call from another thread than
+  /// start().
   void shutdown();
   /// Blocks until shutdown() has completed (returns at once if the server never started).
   void wait();
