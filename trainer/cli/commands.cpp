@@ -149,7 +149,7 @@ int runImport(const ImportOptions& o, std::ostream& out) {
   const io::DatasetDirectory dir = io::listDatasetDirectory(o.recordings);
   std::size_t added = 0, duplicates = 0, rejected = 0;
   for (const auto& f : dir.recordings) {
-    const std::string split = o.split.empty() && f.manifest_split ? std::string(toString(*f.manifest_split)) : o.split;
+    const Split split = o.split ? *o.split : f.manifest_split.value_or(Split::kUnassigned);
     try {
       const auto r = reg.importRecording(io::readFile(f.path), f.name, split);
       (r.duplicate ? duplicates : added) += 1;
@@ -164,7 +164,7 @@ int runImport(const ImportOptions& o, std::ostream& out) {
   for (const auto& r : reg.listRecordings()) {
     if (r.reference.empty()) continue;
     const auto ref = reg.recordingByName(r.reference);
-    if (ref && (ref->kind == "free_air" || ref->kind == "task_contact") && !r.task.empty() &&
+    if (ref && (ref->kind == RecordingKind::kFreeAir || ref->kind == RecordingKind::kTaskContact) && !r.task.empty() &&
         reg.taskReference(r.task) != ref->id) {
       reg.setTaskReference(r.task, ref->id);
       tasks.insert(r.task);
@@ -276,8 +276,9 @@ int runListRecordings(const std::filesystem::path& registry, std::ostream& out) 
   out << std::left << std::setw(6) << "id" << std::setw(26) << "name" << std::setw(17) << "kind" << std::setw(7) << "split"
       << std::setw(9) << "samples" << std::setw(9) << "contacts" << "sha256\n";
   for (const auto& r : reg.listRecordings()) {
-    out << std::left << std::setw(6) << r.id << std::setw(26) << r.name << std::setw(17) << r.kind << std::setw(7)
-        << (r.split.empty() ? "-" : r.split) << std::setw(9) << r.samples << std::setw(9)
+    out << std::left << std::setw(6) << r.id << std::setw(26) << r.name << std::setw(17)
+        << (r.kind ? std::string(toString(*r.kind)) : std::string()) << std::setw(7)
+        << (r.split == Split::kUnassigned ? std::string("-") : std::string(toString(r.split))) << std::setw(9) << r.samples << std::setw(9)
         << (r.contacts < 0 ? std::string("-") : std::to_string(r.contacts)) << r.sha256.substr(0, 16) << '\n';
   }
   return 0;

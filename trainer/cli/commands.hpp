@@ -25,7 +25,7 @@ registry::Registry openExistingRegistry(const std::filesystem::path& path);
 struct ImportOptions {
   std::filesystem::path recordings;
   std::filesystem::path registry = "var/cep.db";
-  std::string split;            ///< force this split for all ("" = from the manifest, else none)
+  std::optional<Split> split;   ///< this split for all; nullopt = the manifest's, else none
 };
 int runImport(const ImportOptions& o, std::ostream& out);
 

@@ -72,7 +72,7 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
   Selection s;
   s.searched = "the registry " + o.registry.string();
   for (const auto& r : reg.listRecordings()) {
-    const Split split = parseSplit(r.split).value_or(Split::kUnassigned);
+    const Split split = r.split;
     note(s, r.name, split, r.task, o);
     if (!s.names.empty() && s.names.back() == r.name) s.pool.emplace(r.name, reg.loadRecording(r.id));
   }

@@ -299,7 +299,10 @@ int main(int argc, char** argv) {
   import->add_option("--recordings", import_options.recordings, "Directory of .csv recordings (manifest.json gives the split)")
       ->required()
       ->check(CLI::ExistingDirectory);
-  import->add_option("--split", import_options.split, "Assign this split to every recording (train or test)")
+  import
+      ->add_option_function<std::string>(
+          "--split", [&import_options](const std::string& v) { import_options.split = cep::parseSplit(v); },
+          "Assign this split to every recording (train or test)")
       ->check(CLI::IsMember({"train", "test"}));
   TrainCommand train;
   addTrain(app, train);
