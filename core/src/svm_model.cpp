@@ -2,9 +2,11 @@
 
 #include <svm.h>
 
+#include <algorithm>
+#include <array>
 #include <climits>
 #include <cmath>
-#include <cstdlib>
+#include <cstdint>
 #include <string>
 #include <unordered_set>
 
@@ -156,9 +158,8 @@ void checkParameter(Problem& problem, const Parameter& parameter, const std::str
   }
 }
 
-/// A checked training set and parameters in libsvm's form, ready for svm_train or
-/// svm_cross_validation (libsvm's output silenced, its std::rand seeded). Not copyable:
-/// libsvm's structures point into it.
+/// A checked training set and parameters in libsvm's form, ready for training or
+/// cross-validation (libsvm's output silenced). Not copyable: libsvm's structures point into it.
 struct LibsvmJob {
   bool checked;
   Parameter parameter;
@@ -168,15 +169,322 @@ struct LibsvmJob {
       : checked((checkTrainingSet(x, y, where), true)), parameter(params, y, where), problem(x, y) {
     checkParameter(problem, parameter, where);
     silenceLibsvm();
-    std::srand(params.seed);
   }
   LibsvmJob(const LibsvmJob&) = delete;
   LibsvmJob& operator=(const LibsvmJob&) = delete;
 };
 
-struct ModelDeleter {
-  void operator()(svm_model* m) const noexcept { svm_free_and_destroy_model(&m); }
+// --- The folds libsvm draws, without the process-wide rand() ------------------------------------
+//
+// libsvm 3.24 draws from the C library's rand() in two places only: the shuffle of the 5-fold
+// cross-validation inside its Platt fit (svm_binary_svc_probability, reached from svm_train with
+// probability = 1) and the shuffle of svm_cross_validation. rand() is one generator for the
+// whole process, so a training that called srand(seed) and then libsvm would see every draw of
+// a concurrent training (and reseed the caller's generator). Here libsvm trains without
+// probabilities and the two shuffles, the Platt fit and the fold bookkeeping around them are
+// done in this file, operation for operation as in libsvm 3.24's svm.cpp, with a generator of
+// their own: LibcRandom replays glibc's rand() after srand(seed), so every model equals the one
+// libsvm trains after srand(seed) (tests/core/svm_model_test.cpp checks that against libsvm).
+
+/// glibc's random() (rand() is random()): the additive feedback generator r[i] = r[i-3] +
+/// r[i-31] (mod 2^32), output r[i] >> 1, its 31 words seeded by 16807 x mod (2^31 - 1) from the
+/// seed (0 counts as 1) and the first 310 outputs discarded, as glibc's srandom_r and random_r do.
+class LibcRandom {
+ public:
+  explicit LibcRandom(unsigned seed) {
+    if (seed == 0) seed = 1;
+    auto word = static_cast<std::int32_t>(seed);
+    state_[0] = static_cast<std::uint32_t>(word);
+    for (std::size_t i = 1; i < kDegree; ++i) {
+      const long hi = word / 127773;
+      const long lo = word % 127773;
+      word = static_cast<std::int32_t>(16807 * lo - 2836 * hi);
+      if (word < 0) word += 2147483647;
+      state_[i] = static_cast<std::uint32_t>(word);
+    }
+    for (int i = 0; i < 10 * static_cast<int>(kDegree); ++i) (void)next();
+  }
+  /// The next value in [0, 2^31 - 1], as rand() would return it.
+  int next() {
+    state_[front_] += state_[rear_];
+    const auto out = static_cast<int>(state_[front_] >> 1);
+    front_ = front_ + 1 == kDegree ? 0 : front_ + 1;
+    rear_ = rear_ + 1 == kDegree ? 0 : rear_ + 1;
+    return out;
+  }
+
+ private:
+  static constexpr std::size_t kDegree = 31;
+  std::array<std::uint32_t, kDegree> state_{};
+  std::size_t front_ = 3;  // glibc's fptr starts rand_sep = 3 words after rptr
+  std::size_t rear_ = 0;
 };
+
+// Indices below are ints, as libsvm's: problems are checked to hold at most INT_MAX rows.
+
+/// libsvm's in-place shuffle: for i, swap v[i] with v[i + rand() % (n - i)].
+void shuffle(std::span<int> v, LibcRandom& random) {
+  const int n = static_cast<int>(v.size());
+  for (int i = 0; i < n; ++i) std::swap(v[i], v[i + random.next() % (n - i)]);
+}
+
+/// libsvm's svm_group_classes: labels by first occurrence (a {-1, +1} problem puts +1 first),
+/// and the row indices grouped by class, each class in row order.
+struct ClassGroups {
+  std::vector<int> label;
+  std::vector<int> start;
+  std::vector<int> count;
+  std::vector<int> perm;
+};
+
+ClassGroups groupClasses(const svm_problem& prob) {
+  ClassGroups g;
+  std::vector<int> class_of(prob.l);
+  for (int i = 0; i < prob.l; ++i) {
+    const auto label = static_cast<int>(prob.y[i]);
+    const auto it = std::find(g.label.begin(), g.label.end(), label);
+    class_of[i] = static_cast<int>(it - g.label.begin());
+    if (it == g.label.end()) {
+      g.label.push_back(label);
+      g.count.push_back(1);
+    } else {
+      ++g.count[class_of[i]];
+    }
+  }
+  if (g.label.size() == 2 && g.label[0] == -1 && g.label[1] == 1) {
+    std::swap(g.label[0], g.label[1]);
+    std::swap(g.count[0], g.count[1]);
+    for (int& c : class_of) c = 1 - c;
+  }
+  g.start.assign(g.label.size(), 0);
+  for (std::size_t c = 1; c < g.label.size(); ++c) g.start[c] = g.start[c - 1] + g.count[c - 1];
+  std::vector<int> next = g.start;
+  g.perm.resize(prob.l);
+  for (int i = 0; i < prob.l; ++i) g.perm[next[class_of[i]]++] = i;
+  return g;
+}
+
+// libsvm's floating-point operations are compiled without fused multiply-adds (Debian builds
+// it for the x86-64 baseline); contracting a * b + c here would change the sigmoids' last bits.
+// GCC 12's SLP vectoriser still fuses a * b - c * d pairs into vfmaddsub under fp-contract=off,
+// so it is off here too (this code is not on a hot path).
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#else
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off", "no-tree-slp-vectorize")
+#endif
+
+/// Platt's sigmoid fit of decision values to labels (Lin, Lin and Weng's Newton method with
+/// backtracking), libsvm's sigmoid_train: P(+1 | f) = 1 / (1 + exp(a f + b)).
+std::pair<double, double> sigmoidTrain(std::span<const double> dec, std::span<const double> labels) {
+  double prior1 = 0.0, prior0 = 0.0;
+  for (double y : labels) (y > 0 ? prior1 : prior0) += 1;
+  constexpr int kMaxIterations = 100;
+  constexpr double kMinStep = 1e-10;
+  constexpr double kSigma = 1e-12;  // keeps the Hessian strictly positive definite
+  constexpr double kEps = 1e-5;
+  const double hi_target = (prior1 + 1.0) / (prior1 + 2.0);
+  const double lo_target = 1 / (prior0 + 2.0);
+  std::vector<double> t(dec.size());
+  const auto objective = [&](double a, double b) {
+    double f = 0.0;
+    for (std::size_t i = 0; i < dec.size(); ++i) {
+      const double fapb = dec[i] * a + b;
+      if (fapb >= 0)
+        f += t[i] * fapb + std::log(1 + std::exp(-fapb));
+      else
+        f += (t[i] - 1) * fapb + std::log(1 + std::exp(fapb));
+    }
+    return f;
+  };
+  double a = 0.0;
+  double b = std::log((prior0 + 1.0) / (prior1 + 1.0));
+  for (std::size_t i = 0; i < dec.size(); ++i) t[i] = labels[i] > 0 ? hi_target : lo_target;
+  double fval = objective(a, b);
+  for (int iter = 0; iter < kMaxIterations; ++iter) {
+    double h11 = kSigma, h22 = kSigma, h21 = 0.0, g1 = 0.0, g2 = 0.0;
+    for (std::size_t i = 0; i < dec.size(); ++i) {
+      const double fapb = dec[i] * a + b;
+      double p, q;
+      if (fapb >= 0) {
+        p = std::exp(-fapb) / (1.0 + std::exp(-fapb));
+        q = 1.0 / (1.0 + std::exp(-fapb));
+      } else {
+        p = 1.0 / (1.0 + std::exp(fapb));
+        q = std::exp(fapb) / (1.0 + std::exp(fapb));
+      }
+      const double d2 = p * q;
+      h11 += dec[i] * dec[i] * d2;
+      h22 += d2;
+      h21 += dec[i] * d2;
+      const double d1 = t[i] - p;
+      g1 += dec[i] * d1;
+      g2 += d1;
+    }
+    if (std::fabs(g1) < kEps && std::fabs(g2) < kEps) break;
+    // Newton direction -inv(H') g, then backtracking until the objective decreases enough.
+    const double det = h11 * h22 - h21 * h21;
+    const double da = -(h22 * g1 - h21 * g2) / det;
+    const double db = -(-h21 * g1 + h11 * g2) / det;
+    const double gd = g1 * da + g2 * db;
+    double step = 1;
+    while (step >= kMinStep) {
+      const double new_a = a + step * da;
+      const double new_b = b + step * db;
+      const double new_f = objective(new_a, new_b);
+      if (new_f < fval + 0.0001 * step * gd) {
+        a = new_a;
+        b = new_b;
+        fval = new_f;
+        break;
+      }
+      step = step / 2.0;
+    }
+    if (step < kMinStep) break;  // the line search failed; libsvm keeps the last point too
+  }
+  return {a, b};
+}
+
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT DEFAULT
+#else
+#pragma GCC pop_options
+#endif
+
+struct ModelDeleter {
+  void operator()(svm_model* m) const noexcept {
+    // probA/probB point into a TrainedModel's vectors, which libsvm must not free.
+    m->probA = nullptr;
+    m->probB = nullptr;
+    svm_free_and_destroy_model(&m);
+  }
+};
+
+/// libsvm's svm_binary_svc_probability: decision values of a two-class problem (+1 rows first)
+/// from a shuffled 5-fold cross-validation with C weighted (cp, cn), fitted by a sigmoid.
+std::pair<double, double> binarySvcProbability(const svm_problem& prob, const svm_parameter& param, double cp,
+                                               double cn, LibcRandom& random) {
+  constexpr int kFolds = 5;
+  const int l = prob.l;
+  std::vector<int> perm(l);
+  for (int i = 0; i < l; ++i) perm[i] = i;
+  shuffle(perm, random);
+  std::vector<double> dec(l);
+  int weight_label[] = {+1, -1};
+  double weight[] = {cp, cn};
+  svm_parameter sub_param = param;
+  sub_param.probability = 0;
+  sub_param.C = 1.0;
+  sub_param.nr_weight = 2;
+  sub_param.weight_label = weight_label;
+  sub_param.weight = weight;
+  for (int fold = 0; fold < kFolds; ++fold) {
+    const int begin = fold * l / kFolds;
+    const int end = (fold + 1) * l / kFolds;
+    std::vector<svm_node*> x;
+    std::vector<double> y;
+    for (int j = 0; j < l; ++j) {
+      if (j >= begin && j < end) continue;
+      x.push_back(prob.x[perm[j]]);
+      y.push_back(prob.y[perm[j]]);
+    }
+    const auto positives = std::count_if(y.begin(), y.end(), [](double v) { return v > 0; });
+    const auto negatives = static_cast<std::ptrdiff_t>(y.size()) - positives;
+    if (positives == 0 || negatives == 0) {
+      // One class left in the training folds: libsvm's constant decision values.
+      const double value = positives == 0 && negatives == 0 ? 0.0 : positives > 0 ? 1.0 : -1.0;
+      for (int j = begin; j < end; ++j) dec[perm[j]] = value;
+      continue;
+    }
+    const svm_problem sub{static_cast<int>(x.size()), y.data(), x.data()};
+    const std::unique_ptr<svm_model, ModelDeleter> model(svm_train(&sub, &sub_param));
+    for (int j = begin; j < end; ++j) {
+      const int row = perm[j];
+      svm_predict_values(model.get(), prob.x[row], &dec[row]);
+      dec[row] *= model->label[0];  // +1 first, whatever the order of the training rows
+    }
+  }
+  return sigmoidTrain(dec, std::span<const double>(prob.y, dec.size()));
+}
+
+/// A libsvm model with Platt sigmoids fitted here; the svm_model points into prob_a/prob_b and
+/// into the problem it was trained on.
+struct TrainedModel {
+  std::unique_ptr<svm_model, ModelDeleter> model;
+  std::vector<double> prob_a;
+  std::vector<double> prob_b;
+};
+
+/// svm_train as libsvm runs it with param.probability, the Platt folds drawn from `random`:
+/// for each class pair (libsvm's order) the rows of the first class (+1) and of the second (-1),
+/// C weighted per class as libsvm does.
+TrainedModel trainLibsvm(const svm_problem& prob, const svm_parameter& param, LibcRandom& random) {
+  svm_parameter plain = param;
+  plain.probability = 0;
+  TrainedModel t{std::unique_ptr<svm_model, ModelDeleter>(svm_train(&prob, &plain)), {}, {}};
+  if (!t.model) throw ModelError("SvmModel: libsvm returned no model");
+  if (param.probability == 0) return t;
+  const ClassGroups g = groupClasses(prob);
+  std::vector<double> weighted_c(g.label.size(), param.C);
+  for (int w = 0; w < param.nr_weight; ++w) {
+    const auto it = std::find(g.label.begin(), g.label.end(), param.weight_label[w]);
+    if (it != g.label.end()) weighted_c[static_cast<std::size_t>(it - g.label.begin())] *= param.weight[w];
+  }
+  for (std::size_t i = 0; i < g.label.size(); ++i) {
+    for (std::size_t j = i + 1; j < g.label.size(); ++j) {
+      std::vector<svm_node*> x;
+      std::vector<double> y;
+      for (int k = 0; k < g.count[i]; ++k) x.push_back(prob.x[g.perm[g.start[i] + k]]);
+      y.assign(x.size(), +1);
+      for (int k = 0; k < g.count[j]; ++k) x.push_back(prob.x[g.perm[g.start[j] + k]]);
+      y.resize(x.size(), -1);
+      const svm_problem pair_problem{static_cast<int>(x.size()), y.data(), x.data()};
+      const auto [a, b] = binarySvcProbability(pair_problem, param, weighted_c[i], weighted_c[j], random);
+      t.prob_a.push_back(a);
+      t.prob_b.push_back(b);
+    }
+  }
+  if (!t.prob_a.empty()) {
+    t.model->probA = t.prob_a.data();
+    t.model->probB = t.prob_b.data();
+  }
+  return t;
+}
+
+/// libsvm's svm_cross_validation fold assignment: with folds < rows, each class shuffled and
+/// dealt evenly over the folds (stratified); with folds = rows, all rows shuffled. Returns the
+/// row order and where each fold starts in it (folds + 1 entries).
+std::pair<std::vector<int>, std::vector<int>> cvFolds(const svm_problem& prob, int folds, LibcRandom& random) {
+  const int l = prob.l;
+  std::vector<int> perm(l);
+  std::vector<int> fold_start(folds + 1, 0);
+  if (folds >= l) {
+    for (int i = 0; i < l; ++i) perm[i] = i;
+    shuffle(perm, random);
+    for (int i = 0; i <= folds; ++i) fold_start[i] = i * l / folds;
+    return {perm, fold_start};
+  }
+  const ClassGroups g = groupClasses(prob);
+  std::vector<int> index = g.perm;
+  for (std::size_t c = 0; c < g.label.size(); ++c) {
+    shuffle(std::span<int>(index).subspan(g.start[c], g.count[c]), random);
+  }
+  std::vector<int> fold_count(folds, 0);
+  for (int i = 0; i < folds; ++i) {
+    for (int count : g.count) fold_count[i] += (i + 1) * count / folds - i * count / folds;
+  }
+  for (int i = 1; i <= folds; ++i) fold_start[i] = fold_start[i - 1] + fold_count[i - 1];
+  std::vector<int> next = fold_start;
+  for (std::size_t c = 0; c < g.label.size(); ++c) {
+    for (int i = 0; i < folds; ++i) {
+      const int begin = g.start[c] + i * g.count[c] / folds;
+      const int end = g.start[c] + (i + 1) * g.count[c] / folds;
+      for (int j = begin; j < end; ++j) perm[next[i]++] = index[j];
+    }
+  }
+  return {perm, fold_start};
+}
 
 SvmModelData extractData(const svm_model& m, std::size_t features) {
   SvmModelData d;
@@ -308,13 +616,12 @@ struct SvmModel::Impl {
 SvmModel::SvmModel(std::shared_ptr<const Impl> impl) noexcept : impl_(std::move(impl)) {}
 
 SvmModel SvmModel::train(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params) {
-  const std::string where = "SvmModel::train";
-  LibsvmJob job(x, y, params, where);
+  LibsvmJob job(x, y, params, "SvmModel::train");
   const svm_problem prob = job.problem.view();
-  const std::unique_ptr<svm_model, ModelDeleter> trained(svm_train(&prob, &job.parameter.param));
-  if (!trained) throw ModelError(where + ": libsvm returned no model");
+  LibcRandom random(params.seed);
+  const TrainedModel trained = trainLibsvm(prob, job.parameter.param, random);
   // The trained model points into `problem`; copy it out and rebuild one that owns its memory.
-  return fromData(extractData(*trained, x.cols()));
+  return fromData(extractData(*trained.model, x.cols()));
 }
 
 SvmModel SvmModel::fromData(const SvmModelData& data) {
@@ -361,10 +668,32 @@ std::vector<int> crossValidate(const FeatureMatrix& x, std::span<const int> y, c
                           " rows; needs 2 <= folds <= rows");
   }
   const svm_problem prob = job.problem.view();
-  std::vector<double> target(x.rows());
-  svm_cross_validation(&prob, &job.parameter.param, folds, target.data());
-  std::vector<int> predicted(target.size());
-  for (std::size_t i = 0; i < target.size(); ++i) predicted[i] = static_cast<int>(std::lround(target[i]));
+  LibcRandom random(params.seed);
+  const auto [perm, fold_start] = cvFolds(prob, folds, random);
+  std::vector<int> predicted(x.rows());
+  std::vector<double> probabilities;
+  for (std::size_t f = 0; f + 1 < fold_start.size(); ++f) {
+    const auto begin = static_cast<std::size_t>(fold_start[f]);
+    const auto end = static_cast<std::size_t>(fold_start[f + 1]);
+    std::vector<svm_node*> rows;
+    std::vector<double> labels;
+    for (std::size_t j = 0; j < perm.size(); ++j) {
+      if (j >= begin && j < end) continue;
+      rows.push_back(prob.x[perm[j]]);
+      labels.push_back(prob.y[perm[j]]);
+    }
+    const svm_problem sub{static_cast<int>(rows.size()), labels.data(), rows.data()};
+    const TrainedModel trained = trainLibsvm(sub, job.parameter.param, random);
+    probabilities.resize(static_cast<std::size_t>(trained.model->nr_class));
+    for (std::size_t j = begin; j < end; ++j) {
+      const svm_node* row = prob.x[perm[j]];
+      // With one class in the training folds there are no sigmoids; libsvm then votes (its label).
+      const double label = params.probability && trained.model->probA != nullptr
+                               ? svm_predict_probability(trained.model.get(), row, probabilities.data())
+                               : svm_predict(trained.model.get(), row);
+      predicted[static_cast<std::size_t>(perm[j])] = static_cast<int>(std::lround(label));
+    }
+  }
   return predicted;
 }
 

@@ -2,12 +2,16 @@
 #include "support/svm_data.hpp"
 
 #include <gtest/gtest.h>
+#include <svm.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <memory>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace cep {
@@ -306,6 +310,153 @@ TEST(SvmModel, CrossValidateRejectsBadFoldCount) {
   EXPECT_THROW(crossValidate(d.x, d.y, params(1.0, 0.5), 11), InvalidArgument);
   const std::vector<int> one_class(d.y.size(), 0);
   EXPECT_THROW(crossValidate(d.x, one_class, params(1.0, 0.5), 2), InvalidArgument);
+}
+
+// --- Determinism without the process-wide rand() ----------------------------------------------
+
+void silent(const char*) {}
+
+struct LibsvmModelFree {
+  void operator()(svm_model* m) const { svm_free_and_destroy_model(&m); }
+};
+
+// libsvm itself on `x`, `y` after std::srand(seed): the reference the Platt fit and the CV folds
+// of SvmModel must reproduce without touching rand(). Dense rows as sparse nodes, as SvmModel.
+struct LibsvmReference {
+  std::vector<std::vector<svm_node>> nodes;
+  std::vector<svm_node*> rows;
+  std::vector<double> labels;
+  std::vector<int> weight_label;
+  std::vector<double> weight;
+  svm_parameter param{};
+
+  LibsvmReference(const FeatureMatrix& x, std::span<const int> y, const SvmParams& p) {
+    for (std::size_t i = 0; i < x.rows(); ++i) {
+      std::vector<svm_node> n;
+      for (std::size_t j = 0; j < x.cols(); ++j) {
+        if (x(i, j) != 0.0) n.push_back({static_cast<int>(j + 1), x(i, j)});
+      }
+      n.push_back({-1, 0.0});
+      nodes.push_back(std::move(n));
+    }
+    for (auto& n : nodes) rows.push_back(n.data());
+    labels.assign(y.begin(), y.end());
+    for (const auto& [label, w] : p.class_weights) {
+      weight_label.push_back(label);
+      weight.push_back(w);
+    }
+    param.svm_type = C_SVC;
+    param.kernel_type = RBF;
+    param.degree = 3;
+    param.gamma = p.gamma;
+    param.cache_size = p.cache_mb;
+    param.eps = p.eps;
+    param.C = p.c;
+    param.nr_weight = static_cast<int>(weight.size());
+    param.weight_label = weight_label.empty() ? nullptr : weight_label.data();
+    param.weight = weight.empty() ? nullptr : weight.data();
+    param.nu = 0.5;
+    param.p = 0.1;
+    param.shrinking = p.shrinking ? 1 : 0;
+    param.probability = p.probability ? 1 : 0;
+    svm_set_print_string_function(&silent);
+  }
+  svm_problem problem() { return svm_problem{static_cast<int>(rows.size()), labels.data(), rows.data()}; }
+
+  // prob_a, prob_b and rho of svm_train after srand(seed).
+  std::vector<std::vector<double>> train(unsigned seed) {
+    const svm_problem prob = problem();
+    std::srand(seed);
+    const std::unique_ptr<svm_model, LibsvmModelFree> m(svm_train(&prob, &param));
+    const std::size_t pairs = static_cast<std::size_t>(m->nr_class * (m->nr_class - 1) / 2);
+    return {std::vector<double>(m->probA, m->probA + pairs), std::vector<double>(m->probB, m->probB + pairs),
+            std::vector<double>(m->rho, m->rho + pairs)};
+  }
+  // svm_cross_validation after srand(seed).
+  std::vector<int> crossValidate(unsigned seed, int folds) {
+    const svm_problem prob = problem();
+    std::vector<double> target(rows.size());
+    std::srand(seed);
+    svm_cross_validation(&prob, &param, folds, target.data());
+    std::vector<int> out;
+    for (double t : target) out.push_back(static_cast<int>(std::lround(t)));
+    return out;
+  }
+};
+
+TEST(SvmModel, PlattFitEqualsLibsvmsOwnAfterSrandOfTheSeed) {
+  struct Case {
+    Dataset data;
+    SvmParams params;
+  };
+  std::vector<Case> cases;
+  cases.push_back({blobs({0, 1, 2}, 20, 3, 2.0, 1.0, 9), params(1.0, 0.5)});
+  cases.push_back({blobs({3, 0, 2, 1}, 25, 4, 3.0, 1.0, 21), params(8.0, 0.25)});
+  cases.push_back({blobs({-1, 1}, 30, 2, 1.0, 1.0, 22), params(2.0, 1.0)});  // libsvm puts +1 first
+  cases.push_back({blobs({0, 1}, 3, 2, 1.0, 1.0, 23), params(1.0, 1.0)});    // folds with one class only
+  Case weighted{blobs({0, 1, 2}, 30, 3, 1.5, 1.0, 24), params(4.0, 0.5)};
+  weighted.params.class_weights = {{2, 3.0}, {0, 0.5}};
+  cases.push_back(weighted);
+  for (unsigned seed : {1u, 7u, 12345u, 0u, 4294967295u}) {
+    for (auto& c : cases) {
+      SvmParams p = c.params;
+      p.seed = seed;
+      const SvmModel m = SvmModel::train(c.data.x, c.data.y, p);
+      LibsvmReference ref(c.data.x, c.data.y, p);
+      const auto expected = ref.train(seed);
+      EXPECT_EQ(m.data().prob_a, expected[0]) << "seed " << seed << ", " << c.data.x.rows() << " rows";
+      EXPECT_EQ(m.data().prob_b, expected[1]) << "seed " << seed << ", " << c.data.x.rows() << " rows";
+      EXPECT_EQ(m.data().rho, expected[2]) << "seed " << seed << ", " << c.data.x.rows() << " rows";
+    }
+  }
+}
+
+TEST(SvmModel, CrossValidateEqualsLibsvmsOwnAfterSrandOfTheSeed) {
+  const Dataset d = blobs({2, 0, 1}, 15, 3, 2.0, 1.0, 25);
+  for (bool probability : {true, false}) {
+    for (int folds : {2, 5, 45}) {  // 45 = rows: libsvm's unstratified leave-one-out shuffle
+      SvmParams p = params(2.0, 0.5);
+      p.probability = probability;
+      p.seed = 99;
+      LibsvmReference ref(d.x, d.y, p);
+      EXPECT_EQ(crossValidate(d.x, d.y, p, folds), ref.crossValidate(99, folds))
+          << folds << " folds, probability " << probability;
+    }
+  }
+}
+
+TEST(SvmModel, TrainingLeavesTheProcessWideRandAlone) {
+  std::srand(777);
+  const int first = std::rand();
+  const int second = std::rand();
+  std::srand(777);
+  EXPECT_EQ(std::rand(), first);
+  const Dataset d = blobs({0, 1, 2}, 20, 3, 2.0, 1.0, 26);
+  SvmParams p = params(1.0, 0.5);
+  p.seed = 5;
+  (void)SvmModel::train(d.x, d.y, p);
+  (void)crossValidate(d.x, d.y, p, 3);
+  EXPECT_EQ(std::rand(), second) << "train() or crossValidate() reseeded or drew from std::rand()";
+}
+
+TEST(SvmModel, ConcurrentTrainingsGiveTheSingleThreadedModel) {
+  // Two trainings of the same data and seed at once: with a shared generator each would see
+  // the other's draws and its Platt folds (so its sigmoids) would change.
+  const Dataset d = blobs({0, 1, 2, 3}, 40, 4, 2.0, 1.0, 27);
+  SvmParams p = params(2.0, 0.5);
+  p.seed = 3;
+  const SvmModelData expected = SvmModel::train(d.x, d.y, p).data();
+  constexpr int kRepetitions = 40;
+  std::vector<int> differing(2, 0);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 2; ++t) {
+    threads.emplace_back([&, t] {
+      for (int i = 0; i < kRepetitions; ++i) differing[t] += SvmModel::train(d.x, d.y, p).data() == expected ? 0 : 1;
+    });
+  }
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(differing[0] + differing[1], 0) << differing[0] + differing[1] << " of " << 2 * kRepetitions
+                                            << " concurrent trainings differ from the single-threaded one";
 }
 
 }  // namespace

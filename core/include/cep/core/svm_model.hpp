@@ -24,9 +24,11 @@ struct SvmParams {
   bool probability = true;    ///< fit Platt sigmoids (libsvm's internal 5-fold CV) for probability outputs
   /// Label -> multiplier of C for that class (libsvm -wi). Weights of labels absent from the data are ignored.
   std::vector<std::pair<int, double>> class_weights;
-  /// libsvm draws its folds (probability fit, cross-validation) from std::rand(); train() and
-  /// crossValidate() call std::srand(seed) first, so equal data and params give equal models.
-  /// (1 is the state of a fresh process.) Concurrent users of std::rand() break that determinism.
+  /// Seed of the random folds of the Platt fit (train() with probability) and of crossValidate().
+  /// Each call draws them from a generator of its own that replays glibc's rand() after
+  /// srand(seed): a model equals the one libsvm trains after srand(seed), equal data and params
+  /// give equal models in any thread, and the C library's process-wide rand() is neither read
+  /// nor reseeded. (1 is the state of a fresh process.)
   unsigned seed = 1;
 };
 
@@ -59,7 +61,8 @@ class SvmModel {
   /// Trains a C-SVC with the RBF kernel on rows of `x` with labels `y`. Throws InvalidArgument on
   /// mismatched sizes, an empty matrix, fewer than 2 distinct labels, NaN/infinite features, or bad
   /// parameters (non-finite, gamma <= 0, a weight <= 0 or given twice, or the message of libsvm's
-  /// svm_check_parameter). libsvm's console output is silenced. Reseeds std::rand() (see SvmParams::seed).
+  /// svm_check_parameter). libsvm's console output is silenced. Deterministic for a seed and
+  /// safe to call from several threads at once (see SvmParams::seed).
   static SvmModel train(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params);
 
   /// Rebuilds a libsvm model in memory from its plain description (the model owns all its memory).
@@ -99,10 +102,11 @@ class SvmModel {
 };
 
 /// libsvm's svm_cross_validation: `folds`-fold cross-validation with libsvm's own fold assignment
-/// (stratified by class when folds < rows, shuffled by std::rand() reseeded with params.seed; rows
-/// are assigned individually, so overlapping windows leak between folds); returns the predicted label of
-/// every row (by svm_predict_probability when params.probability, else svm_predict). Throws
-/// InvalidArgument like SvmModel::train, and if folds < 2 or folds > x.rows().
+/// (stratified by class when folds < rows, shuffled by the generator of params.seed, see
+/// SvmParams::seed; rows are assigned individually, so overlapping windows leak between folds);
+/// returns the predicted label of every row (by svm_predict_probability when params.probability,
+/// else svm_predict), as libsvm after srand(params.seed). Thread-safe like SvmModel::train.
+/// Throws InvalidArgument like SvmModel::train, and if folds < 2 or folds > x.rows().
 std::vector<int> crossValidate(const FeatureMatrix& x, std::span<const int> y, const SvmParams& params, int folds);
 
 }  // namespace cep
