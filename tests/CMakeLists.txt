@@ -86,6 +86,7 @@ add_executable(cep_trainer_tests
   trainer/cross_validation_test.cpp
   trainer/feature_ranking_test.cpp
   trainer/report_test.cpp
+  trainer/training_spec_test.cpp
   trainer/training_job_test.cpp
   trainer/replay_test.cpp
   trainer/registry_job_control_test.cpp

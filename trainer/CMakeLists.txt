@@ -7,7 +7,10 @@ add_library(cep_trainer STATIC
   src/cross_validation.cpp
   src/feature_ranking.cpp
   src/report.cpp
+  src/training_spec.cpp
   src/training_job.cpp
+  src/training_analysis.cpp
+  src/training_outputs.cpp
   src/replay.cpp
   src/registry_job_control.cpp
 )

@@ -1,6 +1,7 @@
 #include "cep/trainer/labelling.hpp"
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <mutex>
@@ -14,8 +15,6 @@
 
 namespace cep::trainer {
 namespace {
-
-bool isFreeAir(const Recording& r) { return r.meta("kind").value_or("") == "free_air"; }
 
 /// Events of `extra` that do not overlap any event of `base`.
 std::vector<ContactEvent> outside(const std::vector<ContactEvent>& extra, const std::vector<ContactEvent>& base) {
@@ -44,6 +43,12 @@ bool taskAwareReference(const LabellingInput& in) {
   return in.reference != nullptr && referenceHasTaskContacts(*in.reference);
 }
 
+/// DBM takes no windows from a task-contact recording whose reference lacks the task's contacts:
+/// every task contact deviates from such a reference, and the DBM classes have no task contact.
+bool dbmSkipsTaskContact(const LabellingInput& in) {
+  return recordingClass(*in.recording) == ContactClass::kTaskContact && !taskAwareReference(in);
+}
+
 /// Number of events DBM must find in a contact recording: against a reference with the task's
 /// contacts, the human interactions (metadata `interactions`; a task-contact recording without it
 /// has none); otherwise every contact event (`contacts`).
@@ -70,10 +75,9 @@ std::size_t appendRows(TrainingSet& set, const TrainingSet& part, std::optional<
   return added;
 }
 
-}  // namespace
+// --- Configuration and inputs ---------------------------------------------------------------
 
-Labelling labelRecordings(std::span<const LabellingInput> inputs, const LabellingConfig& config,
-                          const LabellingProgress& progress) {
+void checkConfig(const LabellingConfig& config) {
   if (config.method != DetectionMethod::kTbm && config.method != DetectionMethod::kDbm) {
     throw InvalidArgument("labelling: method must be tbm or dbm, not " + std::string(toString(config.method)));
   }
@@ -102,6 +106,11 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
   if (!(config.dbm_threshold_factor > 0.0 && config.dbm_threshold_factor <= 10.0)) {
     throw InvalidArgument("labelling: dbm_threshold_factor must be in (0, 10]");
   }
+}
+
+/// The free-air runs among `inputs` (the detector is fitted on them), after checking that every
+/// input has a recording with the model's channels.
+std::vector<Recording> freeAirRuns(std::span<const LabellingInput> inputs, const LabellingConfig& config) {
   std::vector<Recording> free_air;
   for (const auto& in : inputs) {
     if (in.recording == nullptr) throw InvalidArgument("labelling: input '" + in.name + "' has no recording");
@@ -109,93 +118,131 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
       throw InvalidArgument("labelling: recording '" + in.name + "' lacks model channels " +
                             config.channels.missing(in.recording->channels));
     }
-    if (isFreeAir(*in.recording)) free_air.push_back(*in.recording);
+    if (in.recording->isFreeAir()) free_air.push_back(*in.recording);
   }
   if (free_air.empty()) {
     throw InvalidArgument("labelling: no free-air recording (kind: free_air) to fit the contact event detector");
   }
+  return free_air;
+}
 
-  Labelling out;
-  out.recordings.resize(inputs.size());
+/// One warning per recording that reviewed segments name but `inputs` do not hold.
+std::vector<std::string> unknownReviewedRecordings(std::span<const LabellingInput> inputs,
+                                                   const LabellingConfig& config) {
   std::set<std::string> unknown;
   for (const auto& seg : config.reviewed) {
-    if (std::none_of(inputs.begin(), inputs.end(), [&](const LabellingInput& in) { return in.name == seg.recording; })) {
+    if (std::none_of(inputs.begin(), inputs.end(),
+                     [&](const LabellingInput& in) { return in.name == seg.recording; })) {
       unknown.insert(seg.recording);
     }
   }
+  std::vector<std::string> warnings;
   for (const auto& name : unknown) {
-    out.warnings.push_back("reviewed segments name recording '" + name +
-                           "', which is not among the recordings being labelled; its segments are ignored");
+    warnings.push_back("reviewed segments name recording '" + name +
+                       "', which is not among the recordings being labelled; its segments are ignored");
   }
-  const bool dbm = config.method == DetectionMethod::kDbm;
-  const unsigned threads = workerCount(config.threads, inputs.size());
-  ChangepointOptions cp_options;
-  cp_options.min_length = config.min_segment;
+  return warnings;
+}
 
-  // Detector and, for DBM, the changepoint events of every contact recording.
-  std::vector<std::vector<ContactEvent>> cp_events(inputs.size());
-  std::vector<std::vector<double>> distances(inputs.size());
-  if (!dbm) {
-    out.tbm = ThresholdDetector::fit(free_air, config.tbm_k);
-  } else {
-    auto scales = DistanceDetector::fitScales(free_air, config.channels);
-    if (config.dbm_repeatability_scales) {
-      std::vector<DistanceDetector::RunPair> runs;
-      for (const auto& in : inputs) {
-        const Recording& r = *in.recording;
-        if (isFreeAir(r) || isTaskReference(r) || in.reference == nullptr) continue;
-        // A task run against a free-air reference deviates through all its task contacts.
-        if (recordingClass(r) == ContactClass::kTaskContact && !taskAwareReference(in)) continue;
-        runs.push_back({&r, in.reference});
-      }
-      if (runs.empty()) {
-        throw InvalidArgument("labelling: dbm_repeatability_scales needs contact recordings with their reference runs");
-      }
-      scales = DistanceDetector::fitRepeatabilityScales(runs, config.channels, scales);
-    }
-    const DistanceDetector unthresholded(config.channels, scales, 0.0, config.dbm_relative_tolerance);
-    std::vector<std::vector<std::size_t>> cps(inputs.size());
-    parallelFor(inputs.size(), threads, [&](std::size_t i) {
-      const LabellingInput& in = inputs[i];
-      LabelledRecording& lr = out.recordings[i];
-      lr.name = in.name;
-      lr.recording_class = recordingClass(*in.recording);
-      if (isFreeAir(*in.recording) || isTaskReference(*in.recording)) return;
-      if (lr.recording_class == ContactClass::kTaskContact && !taskAwareReference(in)) return;
-      if (in.reference == nullptr) {
-        throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no reference run (metadata 'reference')");
-      }
-      const std::size_t contacts = dbmEventsOf(in);
-      distances[i] = unthresholded.distances(*in.recording, *in.reference);
-      if (contacts == 0) return;
-      try {
-        const ChangepointResult r = findChangepoints(distances[i], 2 * contacts, cp_options);
-        cps[i] = r.changepoints;
-        cp_events[i] = DistanceDetector::eventsFromChangepoints(r.changepoints);
-      } catch (const Error& e) {
-        throw InvalidArgument("labelling: changepoints of recording '" + in.name + "': " + e.what());
-      }
-    });
-    std::vector<std::vector<double>> d_used;
-    std::vector<std::vector<std::size_t>> cp_used;
-    for (std::size_t i = 0; i < inputs.size(); ++i) {
-      if (cps[i].empty()) continue;
-      d_used.push_back(distances[i]);
-      cp_used.push_back(cps[i]);
-    }
-    if (cp_used.empty()) {
-      throw InvalidArgument("labelling: DBM needs at least one control-contact or collision recording with contacts");
-    }
-    out.dbm =
-        DistanceDetector(config.channels, scales,
-                         config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used),
-                         config.dbm_relative_tolerance);
+// --- The DBM detector -----------------------------------------------------------------------
+
+/// The scales s_k of the distance: the free-air spread (SPEC §5), or with
+/// dbm_repeatability_scales the run-to-run repeatability of contact recordings against their references.
+std::array<double, kDistanceDimCount> dbmScales(std::span<const LabellingInput> inputs, const LabellingConfig& config,
+                                                const std::vector<Recording>& free_air) {
+  auto scales = DistanceDetector::fitScales(free_air, config.channels);
+  if (!config.dbm_repeatability_scales) return scales;
+  std::vector<DistanceDetector::RunPair> runs;
+  for (const auto& in : inputs) {
+    const Recording& r = *in.recording;
+    if (r.isFreeAir() || isTaskReference(r) || in.reference == nullptr) continue;
+    // A task run against a free-air reference deviates through all its task contacts.
+    if (dbmSkipsTaskContact(in)) continue;
+    runs.push_back({&r, in.reference});
+  }
+  if (runs.empty()) {
+    throw InvalidArgument("labelling: dbm_repeatability_scales needs contact recordings with their reference runs");
+  }
+  return DistanceDetector::fitRepeatabilityScales(runs, config.channels, scales);
+}
+
+/// The distance of contact recording `in` to its reference and its changepoints with
+/// K = 2 x dbmEventsOf(in); nothing for recordings DBM does not label from changepoints.
+struct Changepoints {
+  std::vector<double> distance;
+  std::vector<std::size_t> changepoints;
+  std::vector<ContactEvent> events;  ///< between the changepoints
+};
+
+Changepoints changepointsOf(const LabellingInput& in, const DistanceDetector& unthresholded,
+                            const ChangepointOptions& options) {
+  Changepoints c;
+  if (in.recording->isFreeAir() || isTaskReference(*in.recording) || dbmSkipsTaskContact(in)) return c;
+  if (in.reference == nullptr) {
+    throw InvalidArgument("labelling: DBM recording '" + in.name + "' has no reference run (metadata 'reference')");
+  }
+  const std::size_t contacts = dbmEventsOf(in);
+  c.distance = unthresholded.distances(*in.recording, *in.reference);
+  if (contacts == 0) return c;
+  try {
+    c.changepoints = findChangepoints(c.distance, 2 * contacts, options).changepoints;
+    c.events = DistanceDetector::eventsFromChangepoints(c.changepoints);
+  } catch (const Error& e) {
+    throw InvalidArgument("labelling: changepoints of recording '" + in.name + "': " + e.what());
+  }
+  return c;
+}
+
+/// Fits the DBM detector into `out` (its threshold from the changepoints of every contact
+/// recording, SPEC §5) and returns each input's changepoint events.
+std::vector<std::vector<ContactEvent>> fitDbm(std::span<const LabellingInput> inputs, const LabellingConfig& config,
+                                              const std::vector<Recording>& free_air, unsigned threads,
+                                              Labelling& out) {
+  const auto scales = dbmScales(inputs, config, free_air);
+  const DistanceDetector unthresholded(config.channels, scales, 0.0, config.dbm_relative_tolerance);
+  ChangepointOptions options;
+  options.min_length = config.min_segment;
+  std::vector<Changepoints> found(inputs.size());
+  parallelFor(inputs.size(), threads,
+              [&](std::size_t i) { found[i] = changepointsOf(inputs[i], unthresholded, options); });
+  std::vector<std::vector<double>> d_used;
+  std::vector<std::vector<std::size_t>> cp_used;
+  std::vector<std::vector<ContactEvent>> events(inputs.size());
+  for (std::size_t i = 0; i < inputs.size(); ++i) {
+    if (found[i].changepoints.empty()) continue;
+    events[i] = found[i].events;
+    d_used.push_back(found[i].distance);
+    cp_used.push_back(found[i].changepoints);
+  }
+  if (cp_used.empty()) {
+    throw InvalidArgument("labelling: DBM needs at least one control-contact or collision recording with contacts");
+  }
+  out.dbm = DistanceDetector(config.channels, scales,
+                             config.dbm_threshold_factor * DistanceDetector::thresholdFromChangepoints(d_used, cp_used),
+                             config.dbm_relative_tolerance);
+  return events;
+}
+
+// --- Windows of one recording ---------------------------------------------------------------
+
+/// What labelling one recording reads besides the recording.
+struct RecordingLabeller {
+  const LabellingConfig& config;
+  const Labelling& detectors;                               ///< tbm or dbm fitted
+  const std::vector<std::vector<ContactEvent>>& cp_events;  ///< DBM: changepoint events per input
+  bool dbm = false;
+  bool deviation = false;  ///< DBM windows from the deviation from the reference run
+
+  /// The sensor windows of `in` the classifier sees: of the recording, or with `deviation` of
+  /// its deviation from the reference run.
+  FeatureMatrix sensorFeatures(const LabellingInput& in, const FeatureConfig& fc) const {
+    if (!deviation || in.reference == nullptr) return extractFeatures(*in.recording, fc, config.channels);
+    return extractFeatures(deviationRecording(*in.recording, *in.reference, deviationOf(config.classifier_input)), fc,
+                           config.channels);
   }
 
-  const bool deviation = dbm && config.classifier_input != ClassifierInput::kSensors;
-  const DeviationOf deviation_of = deviationOf(config.classifier_input);
-  // The planned-motion features of a recording's windows, after its window features.
-  const auto withMotion = [&](FeatureMatrix x, const LabellingInput& in, const FeatureConfig& fc) {
+  /// `x` with the planned-motion features of `in` appended when configured.
+  FeatureMatrix withMotion(FeatureMatrix x, const LabellingInput& in, const FeatureConfig& fc) const {
     if (!config.motion_features) return x;
     if (in.reference == nullptr) {
       throw InvalidArgument("labelling: recording '" + in.name +
@@ -206,99 +253,143 @@ Labelling labelRecordings(std::span<const LabellingInput> inputs, const Labellin
     } catch (const InvalidArgument& e) {
       throw InvalidArgument("labelling: recording '" + in.name + "': " + reason(e));
     }
-  };
-  // Windows, recording by recording (in parallel), merged in input order.
-  std::vector<TrainingSet> parts(inputs.size());
-  std::size_t done = 0;
-  std::mutex progress_mutex;
-  parallelFor(inputs.size(), threads, [&](std::size_t i) {
-    const LabellingInput& in = inputs[i];
-    const Recording& r = *in.recording;
-    LabelledRecording& lr = out.recordings[i];
-    lr.name = in.name;
-    lr.recording_class = recordingClass(r);
-    const bool free = isFreeAir(r);
-    std::vector<ContactEvent> events;
-    std::vector<ContactEvent> false_detections;
+  }
+
+  FeatureConfig featureConfigOf(const Recording& r) const {
+    FeatureConfig fc = config.features;
+    fc.sample_rate_hz = r.sampleRateHz();
+    return fc;
+  }
+
+  /// The reviewed segments of `in`, checked to lie inside it.
+  std::vector<const ReviewedSegment*> reviewedOf(const LabellingInput& in) const {
     std::vector<const ReviewedSegment*> reviewed;
     for (const auto& seg : config.reviewed) {
       if (seg.recording != in.name) continue;
-      if (seg.event.end > r.frames.size()) {
+      if (seg.event.end > in.recording->frames.size()) {
         throw InvalidArgument("labelling: reviewed segment [" + std::to_string(seg.event.begin) + ", " +
                               std::to_string(seg.event.end) + ") is outside recording '" + in.name + "' (" +
-                              std::to_string(r.frames.size()) + " samples)");
+                              std::to_string(in.recording->frames.size()) + " samples)");
       }
       reviewed.push_back(&seg);
     }
+    return reviewed;
+  }
+
+  /// Windows from reviewed segments: the person's labels replace detector and ground truth, so
+  /// a copy without ground truth is labelled.
+  void labelReviewed(std::size_t i, const LabellingInput& in, const std::vector<const ReviewedSegment*>& reviewed,
+                     std::size_t horizon, LabelledRecording& lr, TrainingSet& part) const {
+    const Recording& r = *in.recording;
+    Recording unlabelled = deviation && in.reference != nullptr
+                               ? deviationRecording(r, *in.reference, deviationOf(config.classifier_input))
+                               : r;
+    unlabelled.labels.clear();
+    unlabelled.events.clear();
+    const FeatureConfig fc = featureConfigOf(r);
+    const FeatureMatrix x = withMotion(extractFeatures(unlabelled, fc, config.channels), in, fc);
+    for (const ReviewedSegment* seg : reviewed) {
+      const ContactEvent e[] = {seg->event};
+      appendEventWindows(part, unlabelled, x, fc.window - 1, e, seg->label, config.stride, i, false, horizon);
+      lr.events.push_back(seg->event);
+    }
+    lr.note = "labelled from " + std::to_string(reviewed.size()) + " reviewed segments";
+  }
+
+  /// Windows inside the detected (or changepoint) `events` with the recording's class, and
+  /// inside `false_detections` as `none`.
+  void labelEvents(std::size_t i, const LabellingInput& in, const std::vector<ContactEvent>& events,
+                   const std::vector<ContactEvent>& false_detections, std::size_t horizon, const LabelledRecording& lr,
+                   TrainingSet& part) const {
+    const Recording& r = *in.recording;
+    const FeatureConfig fc = featureConfigOf(r);
+    const FeatureMatrix x = withMotion(sensorFeatures(in, fc), in, fc);  // free-air runs and contact recordings alike
+    const std::size_t first = fc.window - 1;
+    // Contact tails: a window holds window - 1 samples before its newest.
+    const std::size_t tail = config.label_contact_tails ? fc.window - 1 : 0;
+    appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
+                       !config.train_unlabelled_contact, horizon, tail);
+    appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i, false, 0, tail);
+    if (dbm && taskAwareReference(in)) {
+      // Against a reference with the task's contacts those contacts are normal execution:
+      // for the DBM classifier they are `none` (HYBRID then calls them task contact).
+      for (int& y : part.y)
+        if (y == toId(ContactClass::kTaskContact)) y = toId(ContactClass::kNone);
+    }
+  }
+
+  /// Labels input `i` into `lr` and its windows into `part`.
+  void label(std::size_t i, const LabellingInput& in, LabelledRecording& lr, TrainingSet& part) const {
+    const Recording& r = *in.recording;
+    lr.name = in.name;
+    lr.recording_class = recordingClass(r);
+    const std::vector<const ReviewedSegment*> reviewed = reviewedOf(in);
     // The contact horizon in samples at this recording's rate (at least 1 when set).
     const std::size_t horizon =
         config.contact_horizon_s > 0.0
-            ? std::max<std::size_t>(1, static_cast<std::size_t>(std::llround(config.contact_horizon_s * r.sampleRateHz())))
+            ? std::max<std::size_t>(1,
+                                    static_cast<std::size_t>(std::llround(config.contact_horizon_s * r.sampleRateHz())))
             : 0;
+    std::vector<ContactEvent> events;
+    std::vector<ContactEvent> false_detections;
     if (isTaskReference(r)) {
       lr.note = "skipped: the reference run of its task (not a labelled example)";
     } else if (!reviewed.empty()) {
-      // The person's labels replace detector and ground truth: label a copy without ground truth.
-      Recording unlabelled =
-          deviation && in.reference != nullptr ? deviationRecording(r, *in.reference, deviation_of) : r;
-      unlabelled.labels.clear();
-      unlabelled.events.clear();
-      FeatureConfig fc = config.features;
-      fc.sample_rate_hz = r.sampleRateHz();
-      const FeatureMatrix x = withMotion(extractFeatures(unlabelled, fc, config.channels), in, fc);
-      for (const ReviewedSegment* seg : reviewed) {
-        const ContactEvent e[] = {seg->event};
-        appendEventWindows(parts[i], unlabelled, x, fc.window - 1, e, seg->label, config.stride, i, false, horizon);
-        lr.events.push_back(seg->event);
-      }
-      lr.note = "labelled from " + std::to_string(reviewed.size()) + " reviewed segments";
+      labelReviewed(i, in, reviewed, horizon, lr, part);
     } else if (!dbm) {
-      events = out.tbm->detect(r, config.merge_gap);
-    } else if (lr.recording_class == ContactClass::kTaskContact && !taskAwareReference(in)) {
+      events = detectors.tbm->detect(r, config.merge_gap);
+    } else if (dbmSkipsTaskContact(in)) {
       lr.note = "skipped: task-contact recordings are not DBM classes (their reference has no task contact)";
-    } else if (free) {
+    } else if (r.isFreeAir()) {
       // Free-air runs are references; their own DBM detections (against themselves) are empty.
-      if (in.reference != nullptr) events = out.dbm->detect(r, *in.reference, config.merge_gap);
+      if (in.reference != nullptr) events = detectors.dbm->detect(r, *in.reference, config.merge_gap);
     } else {
       events = cp_events[i];
-      const DistanceDetector near(config.channels, out.dbm->scales(), out.dbm->threshold() * config.dbm_none_factor,
-                                  out.dbm->relativeTolerance());
+      const DistanceDetector& d = *detectors.dbm;
+      const DistanceDetector near(config.channels, d.scales(), d.threshold() * config.dbm_none_factor,
+                                  d.relativeTolerance());
       false_detections = outside(near.detect(r, *in.reference, config.merge_gap), events);
     }
-    if (!events.empty() || !false_detections.empty()) {
-      FeatureConfig fc = config.features;
-      fc.sample_rate_hz = r.sampleRateHz();
-      // Free-air runs and contact recordings alike: against their reference when asked.
-      const FeatureMatrix x =
-          withMotion(deviation && in.reference != nullptr
-                         ? extractFeatures(deviationRecording(r, *in.reference, deviation_of), fc, config.channels)
-                         : extractFeatures(r, fc, config.channels),
-                     in, fc);
-      const std::size_t first = fc.window - 1;
-      TrainingSet& part = parts[i];
-      // Contact tails: a window holds window - 1 samples before its newest.
-      const std::size_t tail = config.label_contact_tails ? fc.window - 1 : 0;
-      appendEventWindows(part, r, x, first, events, lr.recording_class, config.stride, i,
-                         !config.train_unlabelled_contact, horizon, tail);
-      appendEventWindows(part, r, x, first, false_detections, ContactClass::kNone, config.stride, i, false, 0, tail);
-      if (dbm && taskAwareReference(in)) {
-        // Against a reference with the task's contacts those contacts are normal execution:
-        // for the DBM classifier they are `none` (HYBRID then calls them task contact).
-        for (int& y : part.y)
-          if (y == toId(ContactClass::kTaskContact)) y = toId(ContactClass::kNone);
-      }
-    }
+    if (!events.empty() || !false_detections.empty()) labelEvents(i, in, events, false_detections, horizon, lr, part);
     lr.events.insert(lr.events.end(), events.begin(), events.end());
     lr.events.insert(lr.events.end(), false_detections.begin(), false_detections.end());
     std::sort(lr.events.begin(), lr.events.end(),
               [](const ContactEvent& a, const ContactEvent& b) { return a.begin < b.begin; });
+  }
+};
+
+}  // namespace
+
+Labelling labelRecordings(std::span<const LabellingInput> inputs, const LabellingConfig& config,
+                          const LabellingProgress& progress) {
+  checkConfig(config);
+  const std::vector<Recording> free_air = freeAirRuns(inputs, config);
+  Labelling out;
+  out.recordings.resize(inputs.size());
+  out.warnings = unknownReviewedRecordings(inputs, config);
+  const bool dbm = config.method == DetectionMethod::kDbm;
+  const unsigned threads = workerCount(config.threads, inputs.size());
+  // The detector and, for DBM, the changepoint events of every contact recording.
+  std::vector<std::vector<ContactEvent>> cp_events(inputs.size());
+  if (dbm) {
+    cp_events = fitDbm(inputs, config, free_air, threads, out);
+  } else {
+    out.tbm = ThresholdDetector::fit(free_air, config.tbm_k);
+  }
+  // Windows, recording by recording (in parallel), merged in input order.
+  const RecordingLabeller labeller{config, out, cp_events, dbm,
+                                   dbm && config.classifier_input != ClassifierInput::kSensors};
+  std::vector<TrainingSet> parts(inputs.size());
+  std::size_t done = 0;
+  std::mutex progress_mutex;
+  parallelFor(inputs.size(), threads, [&](std::size_t i) {
+    labeller.label(i, inputs[i], out.recordings[i], parts[i]);
     if (progress) {
       std::lock_guard lock(progress_mutex);  // count under the lock so "k/n" never runs backwards
       progress(++done, inputs.size());
     }
   });
-  const std::optional<ContactClass> drop =
-      dbm ? std::optional<ContactClass>(ContactClass::kTaskContact) : std::nullopt;
+  const std::optional<ContactClass> drop = dbm ? std::optional<ContactClass>(ContactClass::kTaskContact) : std::nullopt;
   for (std::size_t i = 0; i < inputs.size(); ++i) {
     LabelledRecording& lr = out.recordings[i];
     lr.windows = appendRows(out.set, parts[i], drop);
@@ -316,8 +407,8 @@ std::string segmentsCsv(const Labelling& labelling, std::span<const LabellingInp
     int id = 0;
     for (const auto& e : lr.events) {
       if (e.begin >= e.end || e.end > r.frames.size()) continue;
-      out += inputs[i].name + ',' + std::to_string(++id) + ',' + std::to_string(e.begin) + ',' +
-             std::to_string(e.end) + ',';
+      out += inputs[i].name + ',' + std::to_string(++id) + ',' + std::to_string(e.begin) + ',' + std::to_string(e.end) +
+             ',';
       appendShortest(out, r.frames[e.begin].t);
       out += ',';
       appendShortest(out, r.frames[e.end - 1].t);
@@ -350,8 +441,9 @@ std::vector<ReviewedSegment> parseSegmentsCsv(std::string_view csv, const std::s
       start = comma + 1;
     }
     if (line_no == 1 && !cells.empty() && cells[0] == "recording") continue;  // header
-    if (cells.size() != 7) fail("expected 7 columns (recording,event,begin_sample,end_sample,begin_s,end_s,label), got " +
-                                std::to_string(cells.size()));
+    if (cells.size() != 7)
+      fail("expected 7 columns (recording,event,begin_sample,end_sample,begin_s,end_s,label), got " +
+           std::to_string(cells.size()));
     auto parseIndex = [&](const std::string& s, const char* what) {
       std::size_t v = 0;
       const auto [p, ec] = std::from_chars(s.data(), s.data() + s.size(), v);

@@ -298,6 +298,7 @@ class TrainerService final : public pb::Trainer::Service {
     return guarded("StartTraining", [&] {
       const TrainingSpec spec = parseTrainingSpec(request->spec_json().empty() ? "{}" : request->spec_json());
       spec.validate();
+      checkSpecAgainstRegistry(spec, *s_.registry);  // unknown ids, too many folds: refused now, not when the job runs
       const std::string spec_json = toJson(spec);
       const std::lock_guard lock(s_.mu);  // a job queued after shutdown began would never run
       if (s_.stopping) return shuttingDown();

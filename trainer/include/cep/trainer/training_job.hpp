@@ -1,8 +1,8 @@
 #pragma once
 /// @file
-/// A training job: the specification, the computation from recordings to a model (thesis
-/// Alg. 1 with SPEC §5–§6), and the registry job that loads recordings, trains, and publishes
-/// the model as `staged` (optionally activating it when it beats the active model).
+/// A training job: the computation from recordings to a model (thesis Alg. 1 with SPEC §5–§6)
+/// for a TrainingSpec (training_spec.hpp), and the registry job that loads recordings, trains,
+/// and publishes the model as `staged` (optionally activating it when it beats the active model).
 
 #include <atomic>
 #include <cstddef>
@@ -18,70 +18,9 @@
 #include "cep/core/model_artifact.hpp"
 #include "cep/core/recording.hpp"
 #include "cep/registry/registry.hpp"
+#include "cep/trainer/training_spec.hpp"
 
 namespace cep::trainer {
-
-/// How cross-validation folds are drawn (SPEC §6).
-enum class CvKind : std::uint8_t {
-  kRandomWindows = 0,       ///< thesis-style: windows shuffled into folds (optimistic: neighbours overlap)
-  kGroupedByRecording = 1,  ///< all windows of a recording in one fold (honest)
-};
-/// "random", "grouped".
-std::string_view toString(CvKind k) noexcept;
-std::optional<CvKind> parseCvKind(std::string_view s) noexcept;
-
-/// Everything a training run needs besides the recordings. JSON form: see toJson().
-struct TrainingSpec {
-  /// tbm: TBM detector, classes {none, task, control, collision}; dbm: DBM detector, classes
-  /// {none, control, collision}; hybrid: the DBM model plus a TBM detector (SPEC §5).
-  DetectionMethod method = DetectionMethod::kTbm;
-  FeatureConfig features;               ///< N, kappa, omega_max; sample rate is taken from the recordings
-  double tbm_k = 8.0;                   ///< TBM threshold in free-air standard deviations (SPEC §5)
-  std::size_t merge_gap = 50;           ///< [samples] gaps bridged between flagged runs
-  std::size_t min_segment = 10;         ///< [samples] shortest changepoint segment (DBM)
-  double dbm_none_factor = 0.5;         ///< DBM `none` windows from detections at this fraction of the threshold (see labelling.hpp)
-  double dbm_threshold_factor = 1.0;    ///< see LabellingConfig::dbm_threshold_factor (1: SPEC §5)
-  bool dbm_repeatability_scales = false;  ///< see LabellingConfig::dbm_repeatability_scales (false: SPEC §5)
-  double dbm_relative_tolerance = 0.0;    ///< see LabellingConfig::dbm_relative_tolerance (0: SPEC §5)
-  bool train_unlabelled_contact = true;  ///< see LabellingConfig::train_unlabelled_contact
-  double contact_horizon_s = 0.0;        ///< [s] see LabellingConfig::contact_horizon_s (0: whole event)
-  bool label_contact_tails = false;      ///< see LabellingConfig::label_contact_tails (false: SPEC §6)
-  bool motion_features = false;  ///< see LabellingConfig::motion_features (false: SPEC §4); stored in the model
-  /// With motion_features: the planned-motion features are normalised to [0, motion_weight]
-  /// instead of [0, 1] (Normalizer::weighted), so the RBF kernel does not drown 4 features among
-  /// 184. In [1, 100]; docs/training.md has the measured choice.
-  double motion_weight = 10.0;
-  /// DBM/HYBRID classifier windows from the recordings or from their deviation from the reference
-  /// run (see ClassifierInput; default kSensors, the thesis). Stored in the model artifact.
-  ClassifierInput classifier_input = ClassifierInput::kSensors;
-  std::size_t stride = 10;              ///< [samples] between training windows inside an event (20 ms at 500 Hz)
-  bool balance_classes = true;          ///< weight C per class by (rows / (classes * rows of class))
-  int folds = 10;                       ///< k of the k-fold cross-validation
-  std::vector<double> log2_c{-3, -1, 1, 3, 5, 7};          ///< grid of log2 C
-  std::vector<double> log2_gamma{-9, -7, -5, -3, -1, 1};   ///< grid of log2 gamma (features scaled to [0, 1])
-  CvKind select_by = CvKind::kGroupedByRecording;  ///< CV whose grid picks (C, gamma)
-  bool full_grid_both = false;          ///< also run the whole grid for the other CV kind (else only the chosen cell)
-  std::string split = "train";          ///< registry recordings used: "train", "test", or "" (all)
-  std::vector<std::int64_t> recording_ids;  ///< explicit registry ids (overrides split when non-empty)
-  std::uint64_t seed = 1;               ///< fold assignment, subsampling
-  unsigned threads = 0;                 ///< worker threads for CV (0 = all cores)
-  bool analysis = false;                ///< parameter sweep of N, kappa, omega_max and MRMR/ReliefF rankings
-  /// Activate when the grouped-CV mean recall beats the active model's by this much (only against
-  /// an active model of the same method: the class sets differ between methods).
-  std::optional<double> auto_activate_margin;
-  std::string actor = "trainer";        ///< recorded in the audit log on auto-activation
-  std::string reviewed_segments_csv;    ///< corrected `cep-trainer segments` output (TBM review step), "" = none
-
-  /// Throws InvalidArgument naming the field for out-of-range values (folds < 2, empty grid,
-  /// stride 0, non-positive k, ...).
-  void validate() const;
-};
-
-/// Parses a JSON object (every field optional, unknown fields rejected). Throws InvalidArgument
-/// with the JSON path of the problem.
-TrainingSpec parseTrainingSpec(std::string_view json);
-/// The JSON object of all fields (pretty = indented).
-std::string toJson(const TrainingSpec& spec, bool pretty = false);
 
 /// A training job was cancelled (JobControl::cancelled() turned true).
 class JobCancelled : public Error {
