@@ -102,6 +102,7 @@ gtest_discover_tests(cep_trainer_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 6
 add_executable(cep_trainer_service_tests
   support/test_data.cpp
   trainer/trainer_service_test.cpp
+  trainer/training_spec_service_test.cpp
 )
 target_include_directories(cep_trainer_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::proto cep::registry cep::core
