@@ -199,12 +199,12 @@ TEST(Labelling, DbmEventsBracketTheContactsAndSkipTaskRecordings) {
   for (std::size_t i = 0; i < f.inputs.size(); ++i) {
     const Recording& r = *f.inputs[i].recording;
     const auto& lr = l.recordings[i];
-    if (r.meta("kind") == "task_contact") {
+    if (r.kind() == RecordingKind::kTaskContact) {
       EXPECT_FALSE(lr.used);
       EXPECT_NE(lr.note.find("task-contact"), std::string::npos);
       continue;
     }
-    if (r.meta("kind") == "free_air") continue;
+    if (r.isFreeAir()) continue;
     // Changepoint events: one per true contact, each overlapping the true contact.
     const std::size_t contacts = std::stoul(*r.meta("contacts"));
     ASSERT_GE(lr.events.size(), contacts) << lr.name;
@@ -310,7 +310,7 @@ TEST(Labelling, DbmAgainstATaskReferenceFindsTheInteractionsAndTrainsTaskContact
   auto task = test::periodicContacts(ContactClass::kTaskContact, 8.0, 0.3, 1.2, 6.0, 2.5);  // 1.0, 3.5, 6.0 s
   Recording ref = test::syntheticRecording(8.0, 250.0, 99, task);
   ref.setMeta("task", "press");
-  ref.setMeta("kind", "task_contact");
+  ref.setMeta("kind", std::string(toString(RecordingKind::kTaskContact)));
   ref.setMeta("role", "reference");
   ref.setMeta("contacts", std::to_string(task.size()));
   auto with_hand = task;
@@ -323,7 +323,7 @@ TEST(Labelling, DbmAgainstATaskReferenceFindsTheInteractionsAndTrainsTaskContact
   mixed.setMeta("reference", "press_ref");
   Recording pure = test::syntheticRecording(8.0, 250.0, 97, task);  // no `interactions`: none
   pure.setMeta("task", "press");
-  pure.setMeta("kind", "task_contact");
+  pure.setMeta("kind", std::string(toString(RecordingKind::kTaskContact)));
   pure.setMeta("contacts", std::to_string(task.size()));
   pure.setMeta("reference", "press_ref");
   f.recs.push_back({"press_ref", ref});
@@ -407,8 +407,8 @@ TEST(Labelling, DbmRepeatabilityScalesComeFromTheContactRecordingsAgainstTheirRe
   ASSERT_TRUE(spread.dbm && rep.dbm);
   std::vector<DistanceDetector::RunPair> runs;
   for (const auto& in : f.inputs) {
-    const auto kind = in.recording->meta("kind");
-    if (kind && *kind != "free_air" && *kind != "task_contact" && in.reference != nullptr)
+    const auto kind = in.recording->kind();
+    if (kind && *kind != RecordingKind::kFreeAir && *kind != RecordingKind::kTaskContact && in.reference != nullptr)
       runs.push_back({in.recording, in.reference});
   }
   ASSERT_FALSE(runs.empty());
@@ -444,7 +444,7 @@ TEST(Labelling, RejectsMissingFreeAirReferenceOrContacts) {
     Fixture f(DetectionMethod::kTbm);
     std::vector<LabellingInput> no_free_air;
     for (const auto& in : f.inputs) {
-      if (in.recording->meta("kind") != "free_air") no_free_air.push_back(in);
+      if (!in.recording->isFreeAir()) no_free_air.push_back(in);
     }
     EXPECT_THROW(labelRecordings(no_free_air, f.config), InvalidArgument);
   }

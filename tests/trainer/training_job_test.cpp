@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -83,6 +84,33 @@ TEST(Train, DbmModelHasADistanceDetectorAndNoTaskClass) {
   EXPECT_NO_THROW(out.artifact.validate());
 }
 
+TEST(Train, AnalysisSweepsEachFeatureParameterAndMarksTheValueInUse) {
+  auto recs = test::trainerCollection(3);
+  std::vector<TrainingRecording> in;
+  for (auto& r : recs) in.push_back({0, r.name, &r.recording});
+  TrainingSpec spec = smallSpec(DetectionMethod::kTbm);  // N = 40, kappa = 5 at 250 Hz
+  spec.log2_c = {1};
+  spec.log2_gamma = {-3};
+  spec.analysis = true;
+  RecordingControl control;
+  const TrainingOutcome out = train(spec, in, control);
+  const json analysis = json::parse(out.analysis_json);
+  // N over 6 values, kappa over those below N (all 6), omega_max over those up to 125 Hz (3).
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& p : analysis["sweep"]["points"]) values[p["parameter"]].push_back(p["value"]);
+  EXPECT_EQ(values["N [samples]"], (std::vector<double>{25, 45, 65, 85, 105, 125}));
+  EXPECT_EQ(values["kappa [samples]"], (std::vector<double>{2, 5, 10, 15, 20, 30}));
+  EXPECT_EQ(values["omega_max [Hz]"], (std::vector<double>{30, 60, 110}));
+  EXPECT_EQ(values.size(), 3u);
+  EXPECT_FALSE(analysis["mrmr"].empty());
+  EXPECT_FALSE(analysis["relieff"].empty());
+  // Each sweep chart marks the value the model uses for its own parameter.
+  for (const char* chosen : {"chosen: 40</text>", "chosen: 5</text>", "chosen: 110</text>"}) {
+    EXPECT_NE(out.report_html.find(chosen), std::string::npos) << chosen;
+  }
+  EXPECT_GT(out.seconds_analysis, 0.0);
+}
+
 TEST(Train, HybridModelCarriesBothDetectors) {
   auto recs = test::trainerCollection(3);
   std::vector<TrainingRecording> in;
@@ -102,12 +130,12 @@ TEST(Train, RejectsDataThatCannotMakeAModel) {
   // Only contact recordings: no free-air run for the detector.
   std::vector<TrainingRecording> no_free_air;
   for (auto& r : recs) {
-    if (r.recording.meta("kind") != "free_air") no_free_air.push_back({0, r.name, &r.recording});
+    if (!r.recording.isFreeAir()) no_free_air.push_back({0, r.name, &r.recording});
   }
   EXPECT_THROW(train(smallSpec(DetectionMethod::kTbm), no_free_air, control), InvalidArgument);
   // Mixed sample rates.
   Recording other_rate = test::syntheticRecording(4.0, 500.0, 3);
-  other_rate.setMeta("kind", "free_air");
+  other_rate.setMeta("kind", std::string(toString(RecordingKind::kFreeAir)));
   std::vector<TrainingRecording> mixed{{0, recs[0].name, &recs[0].recording}, {0, "fast", &other_rate}};
   try {
     train(smallSpec(DetectionMethod::kTbm), mixed, control);

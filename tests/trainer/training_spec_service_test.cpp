@@ -121,8 +121,8 @@ TEST_F(StartTrainingSpec, RefusesRepeatedKeys) {
 
 TEST_F(StartTrainingSpec, QueuesASpecThatPassesEveryCheck) {
   pb::StartTrainingResponse response;
-  const grpc::Status status = start(R"({"method": "tbm", "folds": 8, "split": "", "log2_c": [1], "log2_gamma": [-5]})",
-                                    &response);
+  const grpc::Status status =
+      start(R"({"method": "tbm", "folds": 8, "split": "", "log2_c": [1], "log2_gamma": [-5]})", &response);
   EXPECT_TRUE(status.ok()) << status.error_message();
   EXPECT_GT(response.job_id(), 0);
   EXPECT_EQ(jobCount(), 1);

@@ -36,8 +36,8 @@ inline constexpr int kMaxFolds = 100;
 /// Most values on one axis of the (log2 C, log2 gamma) grid.
 inline constexpr std::size_t kMaxGridValuesPerAxis = 64;
 /// Most cells of the grid. Each cell costs `folds` libsvm trainings, and jobs run one at a time,
-/// so this bounds how long one job can hold the queue (400 cells x 10 folds on the paper set:
-/// about an hour on two cores).
+/// so this bounds how long one job can hold the queue (400 cells x 10 folds: 4000 trainings, on
+/// the order of an hour on the paper set with two cores).
 inline constexpr std::size_t kMaxGridCells = 400;
 /// Largest |log2 C| and |log2 gamma|.
 inline constexpr double kMaxGridLog2 = 30.0;
