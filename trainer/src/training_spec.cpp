@@ -290,7 +290,8 @@ bool canGiveWindows(const TrainingSpec& spec, const registry::RecordingInfo& r,
   const registry::RecordingInfo* reference = ref == by_name.end() ? nullptr : ref->second;
   if (r.kind == toString(RecordingKind::kFreeAir)) return reference != nullptr;
   if (r.kind == toString(RecordingKind::kTaskContact)) {
-    return reference != nullptr && reference->kind != toString(RecordingKind::kFreeAir);
+    // A reference without a kind counts as free-air, as in labelling (referenceHasTaskContacts).
+    return reference != nullptr && !reference->kind.empty() && reference->kind != toString(RecordingKind::kFreeAir);
   }
   return true;
 }
