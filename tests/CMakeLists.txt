@@ -110,6 +110,7 @@ add_executable(cep_trainer_tests
   trainer/cross_validation_test.cpp
   trainer/feature_ranking_test.cpp
   trainer/report_test.cpp
+  trainer/training_spec_test.cpp
   trainer/training_job_test.cpp
   trainer/replay_test.cpp
   trainer/registry_job_control_test.cpp
@@ -127,6 +128,7 @@ add_executable(cep_trainer_service_tests
   support/test_data.cpp
   trainer/trainer_service_test.cpp
   trainer/trainer_service_errors_test.cpp
+  trainer/training_spec_service_test.cpp
 )
 target_include_directories(cep_trainer_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::proto cep::registry cep::core

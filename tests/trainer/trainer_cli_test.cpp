@@ -652,7 +652,7 @@ TEST_F(TrainerCliTest, CommandLineOptionsOverrideTheSpecFile) {
   EXPECT_EQ(s["seed"], 77) << "the file's other fields are kept";
   EXPECT_EQ(s["window"], 40);
   EXPECT_EQ(s["stride"], 6);
-  EXPECT_EQ(s["split"], "") << "--split all (every recording) overrides the file's train";
+  EXPECT_EQ(s["split"], "all") << "--split all (every recording) overrides the file's train";
   EXPECT_EQ(s["method"], "tbm");
   EXPECT_EQ(s["dbm_threshold_factor"], 0.5);
   EXPECT_EQ(s["dbm_none_factor"], 1.0);

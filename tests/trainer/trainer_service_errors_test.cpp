@@ -358,6 +358,7 @@ TEST_F(TrainerServiceErrors, AnUploadRetriedWithItsRequestIdReturnsTheFirstRecor
 
 TEST_F(TrainerServiceErrors, StartTrainingRetriedWithItsRequestIdCreatesOneJob) {
   Client& c = start();
+  uploadTrainingSet(*c.trainer);  // a spec is checked against the registry's recordings
   pb::StartTrainingResponse first, again, other;
   ASSERT_TRUE(startTrainingWith(*c.trainer, kFastSpec, "train-1", &first).ok());
   EXPECT_FALSE(first.replayed());
@@ -411,6 +412,9 @@ class TrainerServiceLateCall : public TrainerServiceErrors, public ::testing::Wi
   std::int64_t prepare() {
     registry::Registry reg(db());
     const std::string& rpc = GetParam().rpc;
+    if (rpc == "StartTraining") {  // a spec is checked against the registry's recordings
+      for (const auto& [name, csv] : trainingSet()) reg.importRecording(csv, name);
+    }
     if (rpc == "ActivateModel" || rpc == "Rollback") {
       reg.publishModel(fakeModel());
       reg.publishModel(fakeModel());

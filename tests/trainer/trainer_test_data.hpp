@@ -79,7 +79,7 @@ inline trainer::TrainingSpec smallSpec(DetectionMethod m) {
   s.log2_c = {1, 5};
   s.log2_gamma = {-7, -3};
   s.threads = 2;
-  s.split = "";
+  s.split = std::nullopt;  // every recording
   return s;
 }
 

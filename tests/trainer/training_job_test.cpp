@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -25,96 +26,6 @@ std::string csvOf(const Recording& r) {
   std::ostringstream s;
   writeRecordingCsv(r, s);
   return s.str();
-}
-
-TEST(TrainingSpec, DefaultsRoundTripAndStrictErrors) {
-  const TrainingSpec d = parseTrainingSpec("{}");
-  EXPECT_EQ(d.method, DetectionMethod::kTbm);
-  EXPECT_EQ(d.features.window, 85u);
-  EXPECT_EQ(d.features.lag, 10u);
-  EXPECT_EQ(d.folds, 10);
-  EXPECT_EQ(d.log2_c.size(), 6u);
-  EXPECT_EQ(d.log2_gamma.size(), 6u);
-  EXPECT_TRUE(d.train_unlabelled_contact);  // SPEC §6: the recording's class
-  EXPECT_EQ(d.contact_horizon_s, 0.0);      // SPEC §6: every window of the event
-  EXPECT_FALSE(d.label_contact_tails);      // SPEC §6: a window's newest sample labels it
-  EXPECT_FALSE(d.motion_features);          // SPEC §4: the window features only
-  EXPECT_EQ(d.motion_weight, 10.0);
-  EXPECT_EQ(d.dbm_threshold_factor, 1.0);   // SPEC §5: the mean distance at the changepoints
-  EXPECT_FALSE(d.dbm_repeatability_scales);                  // SPEC §5: the free-air spread
-  EXPECT_EQ(d.dbm_relative_tolerance, 0.0);                  // SPEC §5: the distance as defined
-  EXPECT_EQ(d.classifier_input, ClassifierInput::kSensors);  // SPEC §4: the windows as measured
-  TrainingSpec s = smallSpec(DetectionMethod::kDbm);
-  s.classifier_input = ClassifierInput::kDeviation;
-  s.train_unlabelled_contact = false;
-  s.contact_horizon_s = 0.5;
-  s.label_contact_tails = true;
-  s.motion_features = true;
-  s.motion_weight = 4.0;
-  s.dbm_threshold_factor = 0.5;
-  s.dbm_repeatability_scales = true;
-  s.dbm_relative_tolerance = 0.1;
-  s.auto_activate_margin = 0.01;
-  s.select_by = CvKind::kRandomWindows;
-  s.recording_ids = {3, 4};
-  const TrainingSpec back = parseTrainingSpec(toJson(s));
-  EXPECT_EQ(toJson(back), toJson(s));
-  EXPECT_EQ(back.method, DetectionMethod::kDbm);
-  EXPECT_EQ(back.auto_activate_margin, 0.01);
-  EXPECT_FALSE(back.train_unlabelled_contact);
-  EXPECT_EQ(back.contact_horizon_s, 0.5);
-  EXPECT_TRUE(back.label_contact_tails);
-  EXPECT_TRUE(back.motion_features);
-  EXPECT_EQ(back.motion_weight, 4.0);
-  EXPECT_EQ(back.dbm_threshold_factor, 0.5);
-  EXPECT_TRUE(back.dbm_repeatability_scales);
-  EXPECT_EQ(back.dbm_relative_tolerance, 0.1);
-  EXPECT_EQ(back.classifier_input, ClassifierInput::kDeviation);
-  auto message = [](const std::string& text) {
-    try {
-      parseTrainingSpec(text);
-    } catch (const InvalidArgument& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
-  EXPECT_NE(message(R"({"foldz": 3})").find("$.foldz: unknown field"), std::string::npos);
-  EXPECT_NE(message(R"({"method": "svm"})").find("$.method: unknown method"), std::string::npos);
-  EXPECT_NE(message(R"({"log2_c": [1, "x"]})").find("$.log2_c[1]: expected a number"), std::string::npos);
-  EXPECT_NE(message(R"({"stride": -1})").find("$.stride"), std::string::npos);
-  EXPECT_NE(message(R"({"folds": 1})").find("folds"), std::string::npos);
-  EXPECT_NE(message(R"({"log2_gamma": []})").find("log2_gamma grid is empty"), std::string::npos);
-  EXPECT_NE(message(R"({"window": 2})").find("window"), std::string::npos);
-  EXPECT_NE(message(R"({"train_unlabelled_contact": 1})").find("$.train_unlabelled_contact: expected true or false"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"label_contact_tails": "no"})").find("$.label_contact_tails: expected true or false"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"contact_horizon_s": -0.1})").find("contact_horizon_s must be in [0, 600] s"), std::string::npos);
-  EXPECT_NE(message(R"({"dbm_threshold_factor": 0})").find("dbm_threshold_factor must be in (0, 10]"), std::string::npos);
-  EXPECT_NE(
-      message(R"({"dbm_repeatability_scales": "yes"})").find("$.dbm_repeatability_scales: expected true or false"),
-      std::string::npos);
-  EXPECT_NE(message(R"({"method": "tbm", "dbm_repeatability_scales": true})").find("needs a reference run"),
-            std::string::npos);
-  EXPECT_NE(
-      message(R"({"method": "dbm", "dbm_relative_tolerance": 2})").find("dbm_relative_tolerance must be in [0, 1]"),
-      std::string::npos);
-  EXPECT_NE(message(R"({"method": "tbm", "dbm_relative_tolerance": 0.1})").find("needs a reference run"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"method": "dbm", "classifier_input": "raw"})")
-                .find("$.classifier_input: expected \"sensors\", \"deviation\" or \"tau_deviation\""),
-            std::string::npos);
-  EXPECT_NE(
-      message(R"({"classifier_input": "deviation"})").find("needs a reference run (method dbm or hybrid, not tbm)"),
-      std::string::npos);
-  EXPECT_NE(message(R"({"method": "tbm", "motion_features": true})").find("motion_features needs a reference run"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"method": "dbm", "motion_features": 1})").find("$.motion_features: expected true or false"),
-            std::string::npos);
-  EXPECT_NE(message(R"({"method": "dbm", "motion_weight": 0.5})").find("motion_weight must be in [1, 100]"),
-            std::string::npos);
-  EXPECT_NE(message("[1]").find("expected a JSON object"), std::string::npos);
-  EXPECT_NE(message("{").find("not valid JSON"), std::string::npos);
 }
 
 TEST(Train, TbmModelLoadsIntoThePipelineAndReportsBothCvKinds) {
@@ -173,6 +84,33 @@ TEST(Train, DbmModelHasADistanceDetectorAndNoTaskClass) {
   EXPECT_NO_THROW(out.artifact.validate());
 }
 
+TEST(Train, AnalysisSweepsEachFeatureParameterAndMarksTheValueInUse) {
+  auto recs = test::trainerCollection(3);
+  std::vector<TrainingRecording> in;
+  for (auto& r : recs) in.push_back({0, r.name, &r.recording});
+  TrainingSpec spec = smallSpec(DetectionMethod::kTbm);  // N = 40, kappa = 5 at 250 Hz
+  spec.log2_c = {1};
+  spec.log2_gamma = {-3};
+  spec.analysis = true;
+  RecordingControl control;
+  const TrainingOutcome out = train(spec, in, control);
+  const json analysis = json::parse(out.analysis_json);
+  // N over 6 values, kappa over those below N (all 6), omega_max over those up to 125 Hz (3).
+  std::map<std::string, std::vector<double>> values;
+  for (const auto& p : analysis["sweep"]["points"]) values[p["parameter"]].push_back(p["value"]);
+  EXPECT_EQ(values["N [samples]"], (std::vector<double>{25, 45, 65, 85, 105, 125}));
+  EXPECT_EQ(values["kappa [samples]"], (std::vector<double>{2, 5, 10, 15, 20, 30}));
+  EXPECT_EQ(values["omega_max [Hz]"], (std::vector<double>{30, 60, 110}));
+  EXPECT_EQ(values.size(), 3u);
+  EXPECT_FALSE(analysis["mrmr"].empty());
+  EXPECT_FALSE(analysis["relieff"].empty());
+  // Each sweep chart marks the value the model uses for its own parameter.
+  for (const char* chosen : {"chosen: 40</text>", "chosen: 5</text>", "chosen: 110</text>"}) {
+    EXPECT_NE(out.report_html.find(chosen), std::string::npos) << chosen;
+  }
+  EXPECT_GT(out.seconds_analysis, 0.0);
+}
+
 TEST(Train, HybridModelCarriesBothDetectors) {
   auto recs = test::trainerCollection(3);
   std::vector<TrainingRecording> in;
@@ -192,12 +130,12 @@ TEST(Train, RejectsDataThatCannotMakeAModel) {
   // Only contact recordings: no free-air run for the detector.
   std::vector<TrainingRecording> no_free_air;
   for (auto& r : recs) {
-    if (r.recording.meta("kind") != "free_air") no_free_air.push_back({0, r.name, &r.recording});
+    if (!r.recording.isFreeAir()) no_free_air.push_back({0, r.name, &r.recording});
   }
   EXPECT_THROW(train(smallSpec(DetectionMethod::kTbm), no_free_air, control), InvalidArgument);
   // Mixed sample rates.
   Recording other_rate = test::syntheticRecording(4.0, 500.0, 3);
-  other_rate.setMeta("kind", "free_air");
+  other_rate.setMeta("kind", std::string(toString(RecordingKind::kFreeAir)));
   std::vector<TrainingRecording> mixed{{0, recs[0].name, &recs[0].recording}, {0, "fast", &other_rate}};
   try {
     train(smallSpec(DetectionMethod::kTbm), mixed, control);
@@ -251,12 +189,12 @@ TEST_F(RegistryJob, PublishesAStagedModelAndSucceedsTheJob) {
 TEST_F(RegistryJob, AFailingJobRecordsItsReasonAndPublishesNothing) {
   RecordingControl control;
   TrainingSpec s = smallSpec(DetectionMethod::kTbm);
-  s.split = "test";  // nothing in the test split
+  s.split = Split::kTest;  // nothing in the test split
   const std::int64_t id = job(s);
   EXPECT_FALSE(runTrainingJob(reg, id, control).has_value());
   const auto info = reg.job(id);
   EXPECT_EQ(info->state, registry::JobState::kFailed);
-  EXPECT_NE(info->error.find("no recordings for split \"test\""), std::string::npos) << info->error;
+  EXPECT_NE(info->error.find("split \"test\" selects no recording"), std::string::npos) << info->error;
   EXPECT_TRUE(reg.listModels().empty());
 }
 

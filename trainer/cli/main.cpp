@@ -113,8 +113,8 @@ void addSelectionOptions(SpecOptions& o, const TrainingSpec& d) {
         [](TrainingSpec& s, const std::string& v) { s.select_by = *parseCvKind(v); })
       ->check(CLI::IsMember({"grouped", "random"}));
   o.flag("--full-grid-both", "Run the whole grid for both CV kinds", [](TrainingSpec& s) { s.full_grid_both = true; });
-  o.add("--split", d.split, "Registry recordings to use: train, test or all",
-        [](TrainingSpec& s, const std::string& v) { s.split = v == "all" ? "" : v; })
+  o.add("--split", splitName(d.split), "Registry recordings to use: train, test or all",
+        [](TrainingSpec& s, const std::string& v) { s.split = v == "all" ? std::nullopt : cep::parseSplit(v); })
       ->check(CLI::IsMember({"train", "test", "all"}));
   o.add("--seed", d.seed, "Seed of folds and sampling", [](TrainingSpec& s, std::uint64_t v) { s.seed = v; });
   o.add("--threads", d.threads, "CV worker threads (0 = all cores)", [](TrainingSpec& s, unsigned v) { s.threads = v; });

@@ -389,7 +389,8 @@ class TrainerService final : public pb::Trainer::Service {
                              pb::StartTrainingResponse* response) override {
     return guarded("StartTraining", [&] {
       const TrainingSpec spec = parseTrainingSpec(request->spec_json().empty() ? "{}" : request->spec_json());
-      spec.validate();  // the one check of the spec before the job is created
+      spec.validate();
+      checkSpecAgainstRegistry(spec, *s_.registry);  // unknown ids, too many folds: refused now, not when the job runs
       const std::string spec_json = toJson(spec);
       const std::lock_guard lock(s_.mu);  // a job queued after shutdown began would never run
       if (s_.stopping) return shuttingDown();
