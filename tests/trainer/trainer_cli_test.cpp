@@ -518,6 +518,48 @@ TEST_F(TrainerCliTest, EvaluateSelectsRecordingsBySplitNameAndTaskAndExplainsAnE
   EXPECT_EQ(json::parse(slurp(figures))["decision_horizon_s"].get<double>(), 0.15);
 }
 
+TEST_F(TrainerCliTest, TheQualityGateHoldsAWeakModelUntilActivatedByForce) {
+  const fs::path recs = writeCollection("recs");
+  // A floor no model reaches: the model is published, held, and --activate does not activate it.
+  const CliRun t = reg("train --recordings " + recs.string() + " --method tbm" + kFast +
+                       "--quiet --min-grouped-recall 1 --activate");
+  EXPECT_EQ(t.exit_code, 1) << where(t);
+  EXPECT_NE(t.out.find("model version 1 is held by the quality gate (grouped-CV mean recall"), std::string::npos)
+      << t.out;
+  EXPECT_NE(t.out.find("not activated; activate it anyway with: cep-trainer activate 1 --force"), std::string::npos)
+      << t.out;
+  const CliRun models = reg("models");
+  EXPECT_NE(models.out.find("below the quality floor of 100.00 %"), std::string::npos) << models.out;
+  EXPECT_NE(reg("show 1").out.find("held by the quality gate: grouped-CV mean recall"), std::string::npos);
+  const CliRun refused = reg("activate 1");
+  EXPECT_EQ(refused.exit_code, 2) << where(refused);
+  EXPECT_NE(refused.err.find("quality floor"), std::string::npos) << where(refused);
+  {
+    registry::Registry db(db_);
+    EXPECT_FALSE(db.activeModel().has_value());
+  }
+  const CliRun forced = reg("activate 1 --force --reason \"reviewed by hand\"");
+  ASSERT_EQ(forced.exit_code, 0) << where(forced);
+  registry::Registry db(db_);
+  ASSERT_TRUE(db.activeModel().has_value());
+  EXPECT_EQ(db.activeModel()->version, 1);
+  EXPECT_NE(db.auditLog().back().reason.find("reviewed by hand"), std::string::npos) << db.auditLog().back().reason;
+  EXPECT_NE(reg("train --method tbm --min-grouped-recall 1.5" + kFast).exit_code, 0);  // outside [0, 1]
+}
+
+TEST_F(TrainerCliTest, TrainChecksTheSpecAgainstTheRegistryBeforeCreatingAJob) {
+  const fs::path recs = writeCollection("recs");
+  ASSERT_EQ(reg("import --recordings " + recs.string()).exit_code, 0);
+  const CliRun r = reg("train --method tbm --split test --folds 3 --quiet");
+  EXPECT_EQ(r.exit_code, 2) << where(r);
+  EXPECT_NE(r.err.find("split \"test\" selects no recording"), std::string::npos) << where(r);
+  const CliRun folds = reg("train --method tbm --split all --folds 50 --quiet");
+  EXPECT_EQ(folds.exit_code, 2) << where(folds);
+  EXPECT_NE(folds.err.find("folds must be at most"), std::string::npos) << where(folds);
+  registry::Registry db(db_);
+  EXPECT_TRUE(db.listJobs().empty()) << "a refused spec leaves no job behind";
+}
+
 TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArtifactAndRefusedForTbm) {
   const fs::path recs = writeCollection("recs");
   const CliRun t =

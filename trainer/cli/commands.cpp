@@ -115,6 +115,7 @@ void printModelSummary(const registry::ModelInfo& m, std::ostream& out) {
   const json params = json::parse(m.params_json);
   const json metrics = json::parse(m.metrics_json);
   out << "model version " << m.version << " (" << m.method << ", " << registry::toString(m.status) << ")\n";
+  if (!m.hold_reason.empty()) out << "  held by the quality gate: " << m.hold_reason << '\n';
   out << "  C = " << params.value("c", 0.0) << " (log2 " << params.value("log2_c_chosen", 0.0) << "), gamma = "
       << params.value("gamma", 0.0) << " (log2 " << params.value("log2_gamma_chosen", 0.0) << "), selected by "
       << metrics.value("selected_by", "?") << " CV; " << metrics.value("support_vectors", 0) << " support vectors\n";
@@ -188,6 +189,7 @@ int runTrain(const TrainOptions& o, std::ostream& out) {
   if (o.activate && !spec.auto_activate_margin) spec.actor = "cli";
   spec.validate();
   registry::Registry reg(o.registry);
+  checkSpecAgainstRegistry(spec, reg);  // unknown ids, an empty split, too many folds: refused before the job
   reg.markInterruptedJobs("its trainer process ended before the job finished");
   const std::int64_t job = reg.createJob("train", toJson(spec), registry::currentProcessOwner());
   out << "training job " << job << ": " << toString(spec.method) << ", " << spec.folds << "-fold CV over "
@@ -201,7 +203,7 @@ int runTrain(const TrainOptions& o, std::ostream& out) {
     // Ctrl-C / SIGTERM: stop at the next checkpoint and end the job cancelled, not left running.
     std::signal(SIGINT, onInterrupt);
     std::signal(SIGTERM, onInterrupt);
-    version = runTrainingJob(reg, job, control);
+    version = runTrainingJob(reg, job, control, o.run);
     std::signal(SIGINT, SIG_DFL);
     std::signal(SIGTERM, SIG_DFL);
   }
@@ -212,15 +214,24 @@ int runTrain(const TrainOptions& o, std::ostream& out) {
         << (info ? info->error : "unknown") << '\n';
     return 1;
   }
-  if (o.activate) {
-    const auto m = reg.model(*version);
-    if (m && m->status != registry::ModelStatus::kActive) reg.activateModel(*version, "cli", "cep-trainer train --activate");
+  const registry::ModelInfo published = *reg.model(*version);
+  const bool held = !published.hold_reason.empty();
+  if (o.activate && !held && published.status != registry::ModelStatus::kActive) {
+    reg.activateModel(*version, "cli", "cep-trainer train --activate");
   }
   out << '\n';
   printModelSummary(*reg.model(*version), out);
   out << "job wall time " << std::fixed << std::setprecision(1) << seconds << " s" << std::defaultfloat << '\n';
-  out << "registry " << o.registry.string() << ": model version " << *version
-      << (reg.model(*version)->status == registry::ModelStatus::kActive ? " is active" : " is staged (activate with: cep-trainer activate " + std::to_string(*version) + ")")
+  out << "registry " << o.registry.string() << ": model version " << *version;
+  if (held) {
+    out << " is held by the quality gate (" << published.hold_reason << ")"
+        << (o.activate ? "; not activated" : "") << "; activate it anyway with: cep-trainer activate " << *version
+        << " --force\n";
+    return o.activate ? 1 : 0;
+  }
+  out << (reg.model(*version)->status == registry::ModelStatus::kActive
+              ? " is active"
+              : " is staged (activate with: cep-trainer activate " + std::to_string(*version) + ")")
       << '\n';
   return 0;
 }
@@ -257,7 +268,8 @@ int runSegments(const SegmentsOptions& o, std::ostream& out) {
 int runListModels(const std::filesystem::path& registry, std::ostream& out) {
   registry::Registry reg = openExistingRegistry(registry);
   out << std::left << std::setw(8) << "version" << std::setw(8) << "method" << std::setw(9) << "status" << std::setw(26)
-      << "created" << std::setw(12) << "random CV" << std::setw(12) << "grouped CV" << "parent\n";
+      << "created" << std::setw(12) << "random CV" << std::setw(12) << "grouped CV" << std::setw(8) << "parent"
+      << "held\n";
   for (const auto& m : reg.listModels()) {
     const json metrics = json::parse(m.metrics_json, nullptr, false);
     auto recall = [&](const char* kind) {
@@ -266,7 +278,8 @@ int runListModels(const std::filesystem::path& registry, std::ostream& out) {
     };
     out << std::left << std::setw(8) << m.version << std::setw(8) << m.method << std::setw(9) << registry::toString(m.status)
         << std::setw(26) << m.created_at << std::setw(12) << recall("random") << std::setw(12) << recall("grouped")
-        << (m.parent_version ? std::to_string(*m.parent_version) : "-") << '\n';
+        << std::setw(8) << (m.parent_version ? std::to_string(*m.parent_version) : "-")
+        << (m.hold_reason.empty() ? "-" : m.hold_reason) << '\n';
   }
   return 0;
 }
@@ -324,10 +337,10 @@ int runExport(const std::filesystem::path& registry, std::int64_t version, const
   return 0;
 }
 
-int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason,
+int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason, bool force,
                 std::ostream& out) {
   registry::Registry reg = openExistingRegistry(registry);
-  reg.activateModel(version, "cli", reason);
+  reg.activateModel(version, "cli", reason, force);
   out << "model " << version << " is active\n";
   return 0;
 }

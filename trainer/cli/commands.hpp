@@ -35,7 +35,8 @@ struct TrainOptions {
   std::filesystem::path registry = "var/cep.db";
   std::optional<std::filesystem::path> segments;   ///< reviewed segments CSV (TBM review step)
   TrainingSpec spec;
-  bool activate = false;
+  RunOptions run;                                  ///< the quality floor of the published model
+  bool activate = false;                           ///< activate the new model (not a held one)
   bool quiet = false;
 };
 int runTrain(const TrainOptions& o, std::ostream& out);
@@ -75,7 +76,8 @@ int runListJobs(const std::filesystem::path& registry, std::ostream& out);
 int runShowModel(const std::filesystem::path& registry, std::int64_t version, std::ostream& out);
 int runExport(const std::filesystem::path& registry, std::int64_t version, const std::filesystem::path& artifact,
               const std::optional<std::filesystem::path>& report, std::ostream& out);
-int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason,
+/// Activates `version`; `force` also activates a model held by the quality gate (audited).
+int runActivate(const std::filesystem::path& registry, std::int64_t version, const std::string& reason, bool force,
                 std::ostream& out);
 int runRollback(const std::filesystem::path& registry, const std::string& reason, std::ostream& out);
 int runAudit(const std::filesystem::path& registry, std::ostream& out);

@@ -144,7 +144,11 @@ void addTrain(CLI::App& app, TrainCommand& t) {
   addSelectionOptions(*t.spec, defaults);
   t.cmd->add_option("--segments", t.options.segments, "Reviewed segments CSV (from `segments`, corrected)")
       ->check(CLI::ExistingFile);
-  t.cmd->add_flag("--activate", t.options.activate, "Activate the new model right away (audited)");
+  t.cmd->add_option("--min-grouped-recall", t.options.run.min_grouped_recall,
+                    "Quality gate: a model whose grouped-CV mean recall is below this stays staged, held [0, 1]")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  t.cmd->add_flag("--activate", t.options.activate, "Activate the new model right away (audited; not a held one)");
   t.cmd->add_flag("--quiet", t.options.quiet, "No progress output");
 }
 
@@ -248,6 +252,7 @@ struct AdminCommands {
            *exp = nullptr, *activate = nullptr, *rollback = nullptr;
   std::int64_t version = 0;
   std::string export_out, reason;
+  bool force = false;
   std::optional<std::string> report_out;
 };
 
@@ -265,6 +270,7 @@ void addAdmin(CLI::App& app, AdminCommands& a) {
   a.activate = app.add_subcommand("activate", "Make a model the active one (audited)");
   a.activate->add_option("version", a.version, "Model version")->required();
   a.activate->add_option("--reason", a.reason, "Recorded in the audit log");
+  a.activate->add_flag("--force", a.force, "Also activate a model the quality gate holds (recorded in the audit log)");
   a.rollback = app.add_subcommand("rollback", "Re-activate the model that was active before the current one");
   a.rollback->add_option("--reason", a.reason, "Recorded in the audit log");
 }
@@ -280,7 +286,9 @@ std::optional<int> runAdmin(const AdminCommands& a, const std::string& registry)
     return runExport(registry, a.version, a.export_out,
                      a.report_out ? std::optional<std::filesystem::path>(*a.report_out) : std::nullopt, std::cout);
   }
-  if (*a.activate) return runActivate(registry, a.version, a.reason.empty() ? "cep-trainer activate" : a.reason, std::cout);
+  if (*a.activate) {
+    return runActivate(registry, a.version, a.reason.empty() ? "cep-trainer activate" : a.reason, a.force, std::cout);
+  }
   if (*a.rollback) return runRollback(registry, a.reason.empty() ? "cep-trainer rollback" : a.reason, std::cout);
   return std::nullopt;
 }
@@ -322,6 +330,11 @@ int main(int argc, char** argv) {
   TrainerServer::Options serve_options;
   auto* serve = app.add_subcommand("serve", "Run the gRPC Trainer and Registry services");
   serve->add_option("--listen", serve_options.listen, "Address to listen on (host:port; port 0 picks one)")
+      ->capture_default_str();
+  serve->add_option("--min-grouped-recall", serve_options.min_grouped_recall,
+                    "Quality gate of the models the jobs publish: below this grouped-CV mean recall a model stays "
+                    "staged, held [0, 1]")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
 
   CLI11_PARSE(app, argc, argv);
