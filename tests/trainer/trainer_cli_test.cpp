@@ -653,24 +653,18 @@ TEST_F(TrainerCliTest, RegistryThatIsATextFileIsReportedAndLeftAlone) {
   EXPECT_EQ(slurp(text), content);
 }
 
-TEST_F(TrainerCliTest, TrainingWithoutFreeAirFailsTheJobWithItsReason) {
+TEST_F(TrainerCliTest, TrainingWithoutFreeAirIsRefusedBeforeAJobIsCreated) {
   const fs::path recs = writeCollection("contacts", [](const std::string& n) { return n.find("_ref") == std::string::npos; });
   const CliRun r = reg("train --recordings " + recs.string() + " --method tbm" + kFast);
-  EXPECT_EQ(r.exit_code, 1) << where(r);
-  EXPECT_NE(r.out.find("training job 1 failed: "), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("free-air"), std::string::npos) << r.out;
-
+  EXPECT_EQ(r.exit_code, 2) << where(r);
+  EXPECT_NE(r.err.find("no free_air run, which the contact event detector is fitted on"), std::string::npos) << where(r);
   const CliRun jobs = reg("jobs");
   ASSERT_EQ(jobs.exit_code, 0) << where(jobs);
-  const auto rows = lines(jobs.out);
-  ASSERT_EQ(rows.size(), 1u) << jobs.out;
-  EXPECT_EQ(rows[0].rfind("job 1 train failed", 0), 0u) << rows[0];
-  EXPECT_NE(rows[0].find("free-air"), std::string::npos) << rows[0];
+  EXPECT_TRUE(lines(jobs.out).empty()) << jobs.out;
   registry::Registry db(db_);
   EXPECT_TRUE(db.listModels().empty());
-  ASSERT_EQ(db.listJobs().size(), 1u);
-  EXPECT_EQ(db.listJobs()[0].state, registry::JobState::kFailed);
-  EXPECT_NE(db.listJobs()[0].error.find("free-air"), std::string::npos) << db.listJobs()[0].error;
+  EXPECT_TRUE(db.listJobs().empty());
+  EXPECT_EQ(db.listRecordings().size(), 6u);  // the import before the check stays
 }
 
 // --- spec file + overrides --------------------------------------------------------------------------
