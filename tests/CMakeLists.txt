@@ -157,3 +157,7 @@ add_test(NAME Checks.CorePurity
   COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/core_purity.py ${PROJECT_SOURCE_DIR}/core
           ${PROJECT_SOURCE_DIR}/tools/checks/core_allowlist.txt)
 add_test(NAME Checks.SelfTest COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/checks/checks_test.py)
+# No function of the trainer, the twin or the CLIs is longer than 120 lines.
+add_test(NAME Checks.FunctionLengths
+  COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/function_lengths.py --max 120 --top 5
+          ${PROJECT_SOURCE_DIR}/trainer ${PROJECT_SOURCE_DIR}/sim ${PROJECT_SOURCE_DIR}/client)
