@@ -161,3 +161,5 @@ add_test(NAME Checks.SelfTest COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURC
 add_test(NAME Checks.FunctionLengths
   COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/function_lengths.py --max 120 --top 5
           ${PROJECT_SOURCE_DIR}/trainer ${PROJECT_SOURCE_DIR}/sim ${PROJECT_SOURCE_DIR}/client)
+# The components include each other's headers only downwards (docs/architecture.md).
+add_test(NAME Checks.Layers COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/layers.py ${PROJECT_SOURCE_DIR})

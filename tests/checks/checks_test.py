@@ -46,6 +46,20 @@ class CorePurity(unittest.TestCase):
         self.assertIn("matches nothing", r.stdout)
 
 
+class Layers(unittest.TestCase):
+    def test_flags_an_include_against_the_direction_and_passes_the_allowed_ones(self):
+        d = pathlib.Path(tempfile.mkdtemp())
+        for comp in ("core", "trainer"):
+            (d / comp).mkdir()
+        (d / "trainer" / "ok.cpp").write_text('#include "cep/core/frame.hpp"\n#include "cep/v1/trainer.pb.h"\n')
+        r = run("layers.py", d)
+        self.assertEqual(r.returncode, 0, r.stdout)
+        (d / "core" / "bad.hpp").write_text('#include "cep/core/frame.hpp"\n#include "cep/registry/registry.hpp"\n')
+        r = run("layers.py", d)
+        self.assertEqual(r.returncode, 1)
+        self.assertIn("bad.hpp:2: core includes cep/registry/", r.stdout)
+
+
 class FunctionLengths(unittest.TestCase):
     def test_measures_bodies_and_fails_above_the_limit(self):
         d = pathlib.Path(tempfile.mkdtemp())
