@@ -82,6 +82,12 @@ TEST(Train, DbmModelHasADistanceDetectorAndNoTaskClass) {
   EXPECT_GT(out.windows_per_class[toId(ContactClass::kCollision)], 0u);
   EXPECT_TRUE(out.recording_ids.empty());
   EXPECT_NO_THROW(out.artifact.validate());
+  // Each recording the labelling leaves out is named in the job log with the reason.
+  const auto logged = [&](const std::string& text) {
+    return std::any_of(control.lines.begin(), control.lines.end(),
+                       [&](const std::string& l) { return l.find(text) != std::string::npos; });
+  };
+  EXPECT_TRUE(logged("task_0_task: skipped: task-contact recordings are not DBM classes")) << control.lines.size();
 }
 
 TEST(Train, AnalysisSweepsEachFeatureParameterAndMarksTheValueInUse) {

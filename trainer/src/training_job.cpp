@@ -202,7 +202,10 @@ LabelledData labelWindows(const TrainingSpec& spec, const Prepared& prep, Phases
   out.windows = set.size();
   out.windows_per_class.assign(kContactClassCount, 0);
   for (int y : set.y) ++out.windows_per_class.at(static_cast<std::size_t>(y));
-  for (const auto& lr : d.labelling.recordings) d.used_recordings += lr.used ? 1 : 0;
+  for (const auto& lr : d.labelling.recordings) {
+    d.used_recordings += lr.used ? 1 : 0;
+    if (!lr.used && !lr.note.empty()) phases.control().log(lr.name + ": " + lr.note);  // said, never silent
+  }
   phases.control().log("labelled " + std::to_string(set.size()) + " windows from " + std::to_string(d.used_recordings) +
                        " of " + std::to_string(prep.inputs.size()) + " recordings in " +
                        fixed(out.seconds_labelling, 1) + " s");
