@@ -57,4 +57,24 @@ Recording syntheticRecording(double duration_s, double rate_hz, std::uint32_t se
   return rec;
 }
 
+Recording sixJointRecording() {
+  const Recording full = syntheticRecording(0.5, 200.0, 3);
+  Recording r;
+  r.metadata = {{"robot", "six-joint"}, {"sample_rate_hz", "200"}};
+  r.channels.tau.set();
+  r.channels.joint.set();
+  r.channels.tau[6] = false;
+  r.channels.joint[6] = false;
+  for (const Frame& src : full.frames) {
+    Frame f;  // absent channels keep their defaults, as the reader fills them
+    f.t = src.t;
+    for (std::size_t j = 0; j < 6; ++j) {
+      f.tau_ext[j] = src.tau_ext[j];
+      f.q[j] = src.q[j];
+    }
+    r.frames.push_back(f);
+  }
+  return r;
+}
+
 }  // namespace cep::test

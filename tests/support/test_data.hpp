@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Deterministic synthetic recordings for unit tests and benchmarks (not physics:
-/// the MuJoCo twin of issue 3 provides realistic data).
+/// the MuJoCo twin provides realistic data).
 
 #include <cstdint>
 #include <vector>
@@ -23,5 +23,9 @@ struct SyntheticContact {
 /// Same seed, same recording. Contacts add bumps and set label/event/contact_force columns.
 Recording syntheticRecording(double duration_s, double rate_hz, std::uint32_t seed,
                              const std::vector<SyntheticContact>& contacts = {});
+
+/// A 6-joint arm without wrist sensor or Cartesian pose at 200 Hz: tau1..6 and q1..6 of
+/// syntheticRecording(0.5, 200, 3) only, metadata robot = six-joint, sample_rate_hz = 200.
+Recording sixJointRecording();
 
 }  // namespace cep::test
