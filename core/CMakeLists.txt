@@ -6,6 +6,7 @@ add_library(cep_core STATIC
   src/frame.cpp
   src/recording.cpp
   src/name_rule.cpp
+  src/json_unique.cpp
   src/recording_csv.cpp
   src/feature_extractor.cpp
   src/motion_features.cpp
@@ -26,5 +27,6 @@ add_library(cep_core STATIC
 add_library(cep::core ALIAS cep_core)
 target_include_directories(cep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cep_core
-  PRIVATE Eigen3::Eigen LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+  PUBLIC nlohmann_json::nlohmann_json
+  PRIVATE Eigen3::Eigen LibSvm::svm cep::build_flags)
 set_target_properties(cep_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -9,6 +9,7 @@ add_executable(cep_core_tests
   core/frame_test.cpp
   core/recording_csv_test.cpp
   core/name_rule_test.cpp
+  core/json_unique_test.cpp
   core/feature_extractor_test.cpp
   core/motion_features_test.cpp
   core/contact_event_test.cpp

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cep/core/error.hpp"
+#include "cep/core/json_unique.hpp"
 #include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/sim/trajectory.hpp"
@@ -402,55 +403,21 @@ Scenario fromJson(const json& root, const Reader& r) {
 // Parses JSON text, rejecting duplicate keys (nlohmann keeps the last one silently) with the
 // JSON pointer of the duplicate.
 json parseText(std::string_view text, const std::string& source) {
-  struct Level {
-    bool array = false;
-    std::size_t index = 0;  // arrays: elements completed so far
-    std::string key;        // objects: the current key
-    std::set<std::string> keys;
-  };
-  std::vector<Level> stack;
-  auto pathTo = [&](std::size_t depth) {
+  const auto pointer = [](const std::vector<JsonStep>& steps) {
     std::string p;
-    for (std::size_t i = 0; i < depth; ++i) {
-      p += stack[i].array ? child("", stack[i].index) : child("", stack[i].key);
-    }
+    for (const JsonStep& s : steps) p = s.in_array ? child(p, s.index) : child(p, s.key);
     return p;
   };
-  auto completed = [&] {
-    if (!stack.empty() && stack.back().array) ++stack.back().index;
-  };
-  const json::parser_callback_t callback = [&](int, json::parse_event_t event, json& parsed) {
-    switch (event) {
-      case json::parse_event_t::object_start:
-        stack.push_back(Level{});
-        break;
-      case json::parse_event_t::array_start:
-        stack.push_back(Level{true, 0, {}, {}});
-        break;
-      case json::parse_event_t::key: {
-        Level& level = stack.back();
-        level.key = parsed.get<std::string>();
-        if (!level.keys.insert(level.key).second) throwAt(source, pathTo(stack.size()), "duplicate key");
-        break;
-      }
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        stack.pop_back();
-        completed();
-        break;
-      case json::parse_event_t::value:
-        completed();
-        break;
-    }
-    return true;
-  };
+  std::vector<JsonStep> where;
   try {
-    return json::parse(text.begin(), text.end(), callback);
+    return parseJsonUniqueKeys(text, &where);
+  } catch (const JsonDuplicateKey& e) {
+    throwAt(source, pointer(e.path()), "duplicate key");
   } catch (const json::out_of_range& e) {
-    // A number beyond double range (e.g. 1e400); the callback stack still points at it.
+    // A number beyond double range (e.g. 1e400); `where` points at it.
     std::string what = e.what();
     if (const auto pos = what.find("] "); pos != std::string::npos) what = what.substr(pos + 2);
-    throwAt(source, pathTo(stack.size()), what);
+    throwAt(source, pointer(where), what);
   } catch (const json::parse_error& e) {
     // Report line and column of the byte the parser stopped at (e.byte is 1-based).
     std::size_t line = 1;

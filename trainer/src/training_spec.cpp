@@ -8,6 +8,7 @@
 #include <set>
 
 #include "cep/core/error.hpp"
+#include "cep/core/json_unique.hpp"
 #include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/core/recording_kind.hpp"
@@ -96,46 +97,12 @@ Enum getEnum(const json& v, const std::string& path, std::optional<Enum> (*parse
 /// Parses JSON text, refusing a key repeated in one object (nlohmann keeps the last one
 /// silently, so `{"folds": 3, "folds": 50}` would train with 50) with the path of the repeat.
 json parseUnique(std::string_view text) {
-  struct Level {
-    bool array = false;
-    std::size_t index = 0;  // arrays: elements completed so far
-    std::string key;        // objects: the current key
-    std::set<std::string> keys;
-  };
-  std::vector<Level> stack;
-  const auto path = [&] {
-    std::string p = "$";
-    for (const Level& l : stack) p += l.array ? "[" + std::to_string(l.index) + "]" : "." + quoteExcerpt(l.key);
-    return p;
-  };
-  const auto completed = [&] {
-    if (!stack.empty() && stack.back().array) ++stack.back().index;
-  };
-  const json::parser_callback_t callback = [&](int, json::parse_event_t event, json& parsed) {
-    switch (event) {
-      case json::parse_event_t::object_start:
-        stack.push_back(Level{});
-        break;
-      case json::parse_event_t::array_start:
-        stack.push_back(Level{true, 0, {}, {}});
-        break;
-      case json::parse_event_t::key:
-        stack.back().key = parsed.get<std::string>();
-        if (!stack.back().keys.insert(stack.back().key).second) specError(path(), "duplicate key");
-        break;
-      case json::parse_event_t::object_end:
-      case json::parse_event_t::array_end:
-        stack.pop_back();
-        completed();
-        break;
-      case json::parse_event_t::value:
-        completed();
-        break;
-    }
-    return true;
-  };
   try {
-    return json::parse(text.begin(), text.end(), callback);
+    return parseJsonUniqueKeys(text);
+  } catch (const JsonDuplicateKey& e) {
+    std::string p = "$";
+    for (const JsonStep& s : e.path()) p += s.in_array ? "[" + std::to_string(s.index) + "]" : "." + quoteExcerpt(s.key);
+    specError(p, "duplicate key");
   } catch (const json::exception& e) {
     // Syntax errors and numbers beyond double range (1e400); the message quotes the input.
     throw InvalidArgument("training spec: not valid JSON: " + quoteExcerpt(e.what(), 200));
