@@ -560,6 +560,19 @@ TEST_F(TrainerCliTest, TrainChecksTheSpecAgainstTheRegistryBeforeCreatingAJob) {
   EXPECT_TRUE(db.listJobs().empty()) << "a refused spec leaves no job behind";
 }
 
+TEST_F(TrainerCliTest, ImportTakesARecordingsOwnSplitWhenNoManifestNamesIt) {
+  const fs::path recs = writeCollection("recs");
+  {
+    Recording r = io::readRecordingFile(recs / "task_1_control.csv");
+    r.setMeta("split", "test");
+    io::writeRecordingFile(r, recs / "task_1_control.csv");
+  }
+  ASSERT_EQ(reg("import --recordings " + recs.string()).exit_code, 0);
+  registry::Registry db(db_);
+  EXPECT_EQ(db.recordingByName("task_1_control")->split, Split::kTest);
+  EXPECT_EQ(db.recordingByName("task_0_control")->split, Split::kUnassigned);
+}
+
 TEST_F(TrainerCliTest, DeviationInputToleranceAndMotionFeaturesAreStoredInTheArtifactAndRefusedForTbm) {
   const fs::path recs = writeCollection("recs");
   const CliRun t =

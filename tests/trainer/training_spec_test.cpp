@@ -292,6 +292,14 @@ TEST_F(SpecAgainstRegistry, SelectRecordingsFollowsTheSplitAndAddsDbmReferences)
   const auto infos = selectRecordings(s, r);
   ASSERT_EQ(infos.size(), 4u);  // DBM: plus the reference from the test split
   EXPECT_EQ(infos.back().name, "task_0_ref");
+  // Explicit ids: DBM adds the references they name as well, so StartTraining and the job agree.
+  s.recording_ids = {r.recordingByName("task_0_control")->id};
+  const auto named = selectRecordings(s, r);
+  ASSERT_EQ(named.size(), 2u);
+  EXPECT_EQ(named[0].name, "task_0_control");
+  EXPECT_EQ(named[1].name, "task_0_ref");
+  s.method = DetectionMethod::kTbm;
+  EXPECT_EQ(selectRecordings(s, r).size(), 1u);
 }
 
 }  // namespace

@@ -150,9 +150,13 @@ int runImport(const ImportOptions& o, std::ostream& out) {
   const io::DatasetDirectory dir = io::listDatasetDirectory(o.recordings);
   std::size_t added = 0, duplicates = 0, rejected = 0;
   for (const auto& f : dir.recordings) {
-    const Split split = o.split ? *o.split : f.manifest_split.value_or(Split::kUnassigned);
     try {
-      const auto r = reg.importRecording(io::readFile(f.path), f.name, split);
+      const std::string csv = io::readFile(f.path);
+      // --split, else the manifest's, else the recording's own `split` metadata.
+      const Split split = o.split            ? *o.split
+                          : f.manifest_split ? *f.manifest_split
+                                             : parseRecordingCsv(std::string_view(csv), f.name).split();
+      const auto r = reg.importRecording(csv, f.name, split);
       (r.duplicate ? duplicates : added) += 1;
     } catch (const Error& e) {
       ++rejected;

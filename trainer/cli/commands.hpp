@@ -54,14 +54,16 @@ int runSegments(const SegmentsOptions& o, std::ostream& out);
 struct EvaluateOptions {
   std::filesystem::path registry = "var/cep.db";
   std::int64_t version = 0;                        ///< 0 = the active model
-  std::optional<Split> split = Split::kTest;       ///< recordings of this split; nullopt = all
+  /// Recordings of this split (kTrain also takes those of no split, as training does); nullopt = all.
+  std::optional<Split> split = Split::kTest;
   std::optional<std::filesystem::path> recordings; ///< a directory instead of the registry's recordings
   std::vector<std::string> names;                  ///< exactly these recordings (any split), if given
   std::optional<std::string> task;                 ///< only recordings of this task (metadata `task`)
   /// [s] after onset: the verdict in force then is scored against the single-threshold rules.
   double decision_horizon_s = analysis::kDefaultDecisionHorizonS;
   std::optional<std::filesystem::path> json_out;   ///< write the figures as JSON here
-  /// Write one CSV per replayed recording here: t,detected,verdict,reaction,label,event.
+  /// Write one CSV per replayed recording here: t, detected, verdict, frame_verdict, the four
+  /// class probabilities, reaction, label, event.
   std::optional<std::filesystem::path> dump_dir;
   /// Online hold of the detector flags [frames]; nullopt = the model's merge_gap − 1.
   std::optional<std::size_t> hold_frames;

@@ -36,6 +36,7 @@ struct Selection {
   std::map<std::string, std::size_t> splits_seen;  ///< split name ("none") -> recordings
   std::set<std::string> tasks_seen;
   bool directory_without_manifest = false;
+  bool split_metadata_seen = false;                 ///< a directory's recording carries `split`
 };
 
 std::string splitName(std::optional<Split> s) {
@@ -45,7 +46,8 @@ std::string splitName(std::optional<Split> s) {
 /// Whether a recording of `split` and `task` named `name` is replayed.
 bool selected(const EvaluateOptions& o, const std::string& name, Split split, const std::string& task) {
   if (!o.names.empty()) return std::find(o.names.begin(), o.names.end(), name) != o.names.end();
-  if (o.split && split != *o.split) return false;
+  // As in training (TrainingSpec::split): a recording without a split counts as train.
+  if (o.split && split != *o.split && !(split == Split::kUnassigned && *o.split == Split::kTrain)) return false;
   return !o.task || task == *o.task;
 }
 
@@ -62,6 +64,7 @@ Selection fromDirectory(const EvaluateOptions& o) {
   s.directory_without_manifest = !dir.has_manifest;
   for (const auto& e : dir.recordings) {
     Recording r = io::readRecordingFile(e.path);
+    s.split_metadata_seen = s.split_metadata_seen || r.meta("split").has_value();
     note(s, e.name, io::splitOf(e, r), r.meta("task").value_or(""), o);
     s.pool.emplace(e.name, std::move(r));
   }
@@ -87,10 +90,6 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
 /// Why nothing was selected, with what the search found and how to get what was meant.
 [[noreturn]] void nothingSelected(const Selection& s, const EvaluateOptions& o) {
   std::ostringstream m;
-  if (!o.names.empty()) {
-    m << "none of the recordings named by --recording is in " << s.searched;
-    throw Error(m.str());
-  }
   m << "no recordings to evaluate in " << s.searched << " (split " << splitName(o.split);
   if (o.task) m << ", task \"" << *o.task << "\"";
   m << "); it holds";
@@ -100,7 +99,7 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
     for (const auto& t : s.tasks_seen) m << ' ' << t;
     m << ';';
   }
-  if (s.directory_without_manifest) {
+  if (s.directory_without_manifest && !s.split_metadata_seen) {
     m << " the directory has no manifest.json (cep-sim dataset writes one; cep-sim run does not) and no recording "
          "carries a `split` metadata line;";
   }

@@ -357,6 +357,27 @@ std::string toJson(const TrainingSpec& s, bool pretty) {
   return pretty ? j.dump(2) : j.dump();
 }
 
+namespace {
+
+/// Adds the references the selected DBM/HYBRID executions name that are not selected yet (from
+/// another split, or not among explicit ids): an execution cannot be labelled without its reference.
+void addReferences(const TrainingSpec& spec, const registry::Registry& registry,
+                   std::vector<registry::RecordingInfo>& infos) {
+  if (spec.method == DetectionMethod::kTbm) return;
+  std::set<std::string> have;
+  for (const auto& i : infos) have.insert(i.name);
+  const auto selected = infos;
+  for (const auto& i : selected) {
+    if (i.reference.empty() || have.count(i.reference) != 0) continue;
+    if (const auto ref = registry.recordingByName(i.reference)) {
+      infos.push_back(*ref);
+      have.insert(ref->name);
+    }
+  }
+}
+
+}  // namespace
+
 std::vector<registry::RecordingInfo> selectRecordings(const TrainingSpec& spec, const registry::Registry& registry) {
   std::vector<registry::RecordingInfo> infos;
   if (!spec.recording_ids.empty()) {
@@ -371,30 +392,18 @@ std::vector<registry::RecordingInfo> selectRecordings(const TrainingSpec& spec, 
         throw InvalidArgument("training spec: " + field + ": no recording " + std::to_string(id) + " in the registry");
       infos.push_back(*info);
     }
-    return infos;
-  }
-  for (const auto& info : registry.listRecordings()) {
-    if (!spec.split || info.split == *spec.split || (info.split == Split::kUnassigned && spec.split == Split::kTrain)) {
-      infos.push_back(info);
-    }
-  }
-  if (infos.empty()) {
-    throw InvalidArgument("training spec: split \"" + splitName(spec.split) + "\" selects no recording (the registry holds " +
-                          std::to_string(registry.listRecordings().size()) + ")");
-  }
-  // A DBM execution needs its reference even when the reference belongs to the other split.
-  if (spec.method != DetectionMethod::kTbm) {
-    std::set<std::string> have;
-    for (const auto& i : infos) have.insert(i.name);
-    const auto selected = infos;
-    for (const auto& i : selected) {
-      if (i.reference.empty() || have.count(i.reference) != 0) continue;
-      if (const auto ref = registry.recordingByName(i.reference)) {
-        infos.push_back(*ref);
-        have.insert(ref->name);
+  } else {
+    for (const auto& info : registry.listRecordings()) {
+      if (!spec.split || info.split == *spec.split || (info.split == Split::kUnassigned && spec.split == Split::kTrain)) {
+        infos.push_back(info);
       }
     }
+    if (infos.empty()) {
+      throw InvalidArgument("training spec: split \"" + splitName(spec.split) + "\" selects no recording (the registry holds " +
+                            std::to_string(registry.listRecordings().size()) + ")");
+    }
   }
+  addReferences(spec, registry, infos);
   return infos;
 }
 

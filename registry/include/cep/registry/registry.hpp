@@ -132,7 +132,8 @@ struct ImportResult {
 };
 
 /// Life cycle of a job: queued -> running -> succeeded | failed | cancelled; a job that was
-/// queued or running when its owning process died becomes interrupted (markInterruptedJobs()).
+/// queued or running when its trainer shut down, or whose owning process died
+/// (markInterruptedJobs()), becomes interrupted.
 enum class JobState : std::uint8_t { kQueued, kRunning, kSucceeded, kFailed, kCancelled, kInterrupted };
 /// "queued", "running", "succeeded", "failed", "cancelled", "interrupted".
 std::string_view toString(JobState s) noexcept;

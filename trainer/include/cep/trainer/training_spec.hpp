@@ -109,7 +109,7 @@ std::string toJson(const TrainingSpec& spec, bool pretty = false);
 
 /// The registry recordings a job of `spec` trains on: the recording_ids in their order, else
 /// those of `split` (nullopt = all; a recording without a split counts as train) by id, plus for
-/// DBM and HYBRID the references they name from another split. Throws InvalidArgument naming
+/// DBM and HYBRID the references they name that are not selected yet. Throws InvalidArgument naming
 /// the field and the value for an unknown or repeated recording id or a split that selects no
 /// recording. Reads the registry (may throw its errors).
 std::vector<registry::RecordingInfo> selectRecordings(const TrainingSpec& spec, const registry::Registry& registry);
