@@ -182,7 +182,8 @@ struct LibsvmJob {
 // whole process, so a training that called srand(seed) and then libsvm would see every draw of
 // a concurrent training (and reseed the caller's generator). Here libsvm trains without
 // probabilities and the two shuffles, the Platt fit and the fold bookkeeping around them are
-// done in this file, operation for operation as in libsvm 3.24's svm.cpp, with a generator of
+// done in this file, operation for operation as in libsvm 3.24's svm.cpp (C.-C. Chang and C.-J. Lin,
+// BSD-3-Clause; Platt scaling after Lin, Lin and Weng 2007), with a generator of
 // their own: LibcRandom replays glibc's rand() after srand(seed), so every model equals the one
 // libsvm trains after srand(seed) (tests/core/svm_model_test.cpp checks that against libsvm).
 
