@@ -187,6 +187,10 @@ struct LibsvmJob {
 // their own: LibcRandom replays glibc's rand() after srand(seed), so every model equals the one
 // libsvm trains after srand(seed) (tests/core/svm_model_test.cpp checks that against libsvm).
 
+static_assert(LIBSVM_VERSION == 324,
+              "svm_model.cpp replays libsvm 3.24's fold shuffles and Platt fit: check them against the new "
+              "version's svm.cpp (tests/core/svm_model_test.cpp compares with libsvm) before changing this");
+
 /// glibc's random() (rand() is random()): the additive feedback generator r[i] = r[i-3] +
 /// r[i-31] (mod 2^32), output r[i] >> 1, its 31 words seeded by 16807 x mod (2^31 - 1) from the
 /// seed (0 counts as 1) and the first 310 outputs discarded, as glibc's srandom_r and random_r do.

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cep/core/error.hpp"
+#include "cep/core/json_unique.hpp"
 #include "cep/core/name_rule.hpp"
 #include "cep/io/atomic_file.hpp"
 
@@ -18,9 +19,13 @@ std::map<std::string, std::optional<Split>> readManifest(const std::filesystem::
   const std::string where = path.string();
   json j;
   try {
-    j = json::parse(readFile(path));
+    j = parseJsonUniqueKeys(readFile(path));
+  } catch (const JsonDuplicateKey& e) {
+    std::string at;
+    for (const JsonStep& s : e.path()) at += s.in_array ? "[" + std::to_string(s.index) + "]" : "." + quoteExcerpt(s.key);
+    throw Error(where + ": duplicate key " + at);
   } catch (const json::exception& e) {
-    throw Error(where + ": not valid JSON: " + e.what());
+    throw Error(where + ": not valid JSON: " + quoteExcerpt(e.what(), 200));
   }
   const json* list = nullptr;
   if (j.is_array()) list = &j;

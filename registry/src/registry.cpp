@@ -438,8 +438,7 @@ struct RecordingRow {
 };
 
 RecordingRow rowOf(std::string_view csv, const std::string& name) {
-  std::istringstream in{std::string(csv)};
-  const Recording rec = parseRecordingCsv(in, name);
+  const Recording rec = parseRecordingCsv(csv, name);
   RecordingRow row;
   try {
     row.sample_rate_hz = rec.sampleRateHz();
@@ -449,6 +448,10 @@ RecordingRow rowOf(std::string_view csv, const std::string& name) {
   row.contacts = parseContacts(rec, name);
   row.robot = rec.meta("robot").value_or("");
   row.task = rec.meta("task").value_or("");
+  // The task keys its reference (setTaskReference): it follows the name rule, as names do.
+  if (const std::string problem = row.task.empty() ? "" : nameProblem(row.task); !problem.empty()) {
+    throw RecordingError(name, 0, "metadata task '" + quoteExcerpt(row.task) + "': " + problem);
+  }
   row.kind = rec.meta("kind").value_or("");
   row.reference = rec.meta("reference").value_or("");
   row.channels = joinNames(rec.channels.columnNames());
@@ -942,12 +945,11 @@ Recording Registry::loadRecording(std::int64_t id) const {
     auto info = impl_->recordingWhere("id = ?", id);
     name = info ? info->name : "recording " + std::to_string(id);
   }
-  std::istringstream in(content);
   try {
-    return parseRecordingCsv(in, name);
+    return parseRecordingCsv(std::string_view(content), name);
   } catch (const RecordingError& e) {
-    // The bytes match their checksum, so the reader changed since the import, or the import
-    // was made by a build that let this through.
+    // The bytes match their checksum: the reader refuses what an import let through (a kind
+    // or split outside SPEC §3). The blob is kept; export and fix it, then import it again.
     throw DataCorruptionError("registry: recording " + std::to_string(id) +
                               ": the stored content is unreadable: " + reason(e));
   }

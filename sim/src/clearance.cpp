@@ -30,7 +30,9 @@ class ClearanceProbe {
     }
     std::string xml = buildMjcf(s);
     const std::string compiler = "<compiler angle=\"radian\"/>\n";
-    xml.insert(xml.find(compiler) + compiler.size(), kContactRoom);
+    const std::size_t at = xml.find(compiler);
+    if (at == std::string::npos) throw Error("clearance: the arm's MJCF has no <compiler> element to size contacts after");
+    xml.insert(at + compiler.size(), kContactRoom);
     model_.reset(compileMjcf(xml));
     data_.reset(mj_makeData(model_.get()));
     if (!data_) throw ModelError("MuJoCo could not allocate its data");

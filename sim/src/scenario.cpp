@@ -588,9 +588,9 @@ void validateInteraction(const Scenario& s, const Interaction& in, const std::st
 void validateHeader(const Scenario& s, const Validator& v) {
   v.checkName("/name", s.name, "it names files");
   v.checkText("/robot", s.robot, false);
-  v.checkText("/task", s.task, false);
+  v.checkName("/task", s.task, "it keys the task's reference in the registry");
   if (toString(s.kind) == "unknown") v.fail("/kind", "must be one of " + kindNames());
-  v.checkText("/reference", s.reference, true);
+  if (!s.reference.empty()) v.checkName("/reference", s.reference, "it names the reference recording");
   if (!s.role.empty() && s.role != kReferenceRole) {
     v.fail("/role", "must be \"" + std::string(kReferenceRole) +
                         "\" (the run its task's executions are compared with) or empty, got '" + quoteExcerpt(s.role) +

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Tests of the source checks in tools/checks/: each must flag what it exists to flag."""
 import pathlib
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -16,6 +17,7 @@ def run(script, *args):
 class CorePurity(unittest.TestCase):
     def setUp(self):
         self.dir = pathlib.Path(tempfile.mkdtemp())
+        self.addCleanup(shutil.rmtree, self.dir)
         (self.dir / "src").mkdir()
         self.allow = self.dir / "allow.txt"
         self.allow.write_text("")
@@ -23,10 +25,10 @@ class CorePurity(unittest.TestCase):
     def test_flags_io_threads_clocks_rand_and_logging(self):
         (self.dir / "src" / "bad.cpp").write_text(
             '#include <fstream>\n#include <thread>\n#include <chrono>\nint f() { return std::rand(); }\n'
-            'void g() { spdlog::info("x"); }\n')
+            'void g() { spdlog::info("x"); }\n#include <unistd.h>\nvoid h(int fd) { ::fsync(fd); }\n')
         r = run("core_purity.py", self.dir, self.allow)
         self.assertEqual(r.returncode, 1, r.stdout)
-        for name in ("fstream", "thread", "chrono", "rand", "spdlog"):
+        for name in ("fstream", "thread", "chrono", "rand", "spdlog", "posix_io"):
             self.assertIn(f": {name}: ", r.stdout)
         self.assertIn("bad.cpp:4:", r.stdout)
 
@@ -47,22 +49,31 @@ class CorePurity(unittest.TestCase):
 
 
 class Layers(unittest.TestCase):
-    def test_flags_an_include_against_the_direction_and_passes_the_allowed_ones(self):
-        d = pathlib.Path(tempfile.mkdtemp())
-        for comp in ("core", "trainer"):
-            (d / comp).mkdir()
-        (d / "trainer" / "ok.cpp").write_text('#include "cep/core/frame.hpp"\n#include "cep/v1/trainer.pb.h"\n')
-        r = run("layers.py", d)
+    def setUp(self):
+        self.root = pathlib.Path(tempfile.mkdtemp())
+        self.addCleanup(shutil.rmtree, self.root)
+        for part in ("core", "trainer/src"):
+            (self.root / part).mkdir(parents=True)
+
+    def test_passes_the_allowed_includes(self):
+        (self.root / "trainer" / "src" / "job.cpp").write_text('#include "cep/core/frame.hpp"\n')
+        (self.root / "trainer" / "src" / "trainer_service.cpp").write_text('#include "cep/v1/trainer.pb.h"\n')
+        r = run("layers.py", self.root)
         self.assertEqual(r.returncode, 0, r.stdout)
-        (d / "core" / "bad.hpp").write_text('#include "cep/core/frame.hpp"\n#include "cep/registry/registry.hpp"\n')
-        r = run("layers.py", d)
+
+    def test_flags_an_include_against_the_direction(self):
+        (self.root / "core" / "bad.hpp").write_text('#include "cep/core/frame.hpp"\n#include "cep/registry/registry.hpp"\n')
+        (self.root / "trainer" / "src" / "job.cpp").write_text('#include "cep/v1/trainer.pb.h"\n')
+        r = run("layers.py", self.root)
         self.assertEqual(r.returncode, 1)
         self.assertIn("bad.hpp:2: core includes cep/registry/", r.stdout)
+        self.assertIn("job.cpp:1: trainer includes cep/v1/", r.stdout)
 
 
 class FunctionLengths(unittest.TestCase):
     def test_measures_bodies_and_fails_above_the_limit(self):
         d = pathlib.Path(tempfile.mkdtemp())
+        self.addCleanup(shutil.rmtree, d)
         body = "\n".join(f"  x += {i};" for i in range(10))
         (d / "a.cpp").write_text(
             "namespace n {\nint shortOne(int x) {\n  return x;\n}\n"

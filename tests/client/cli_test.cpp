@@ -281,9 +281,14 @@ TEST_F(CliTest, StatsListsResidualsPerRecording) {
 TEST_F(CliTest, ReportsReadEveryCsvAndTakeSplitsFromTheManifestElseTheMetadata) {
   const fs::path data = dir_ / "mixed";
   fs::create_directories(data);
-  for (const char* name : {"free_air_1.csv", "free_air_2.csv", "control_contact.csv", "collision.csv"}) {
+  for (const char* name : {"free_air_1.csv", "free_air_2.csv", "control_contact.csv"}) {
     fs::copy_file(kSamples / name, data / name);
   }
+  // collision.csv, not in the manifest, says its split itself.
+  std::string collision = slurp(kSamples / "collision.csv");
+  ASSERT_EQ(collision.find("# split:"), std::string::npos);
+  collision.insert(0, "# split: test\n");
+  std::ofstream(data / "collision.csv") << collision;
   // The manifest names two files; the others are read too, their split from their metadata.
   std::ofstream(data / "manifest.json")
       << R"({"recordings": [{"file": "free_air_1.csv", "split": "train"}, {"file": "control_contact.csv", "split": "test"}]})";
@@ -291,10 +296,8 @@ TEST_F(CliTest, ReportsReadEveryCsvAndTakeSplitsFromTheManifestElseTheMetadata) 
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("control_contact.csv (control_contact)"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("free_air_1.csv: skipped (split train)"), std::string::npos) << r.err;
-  const std::string collision_split = slurp(kSamples / "collision.csv").find("# split: test") != std::string::npos
-                                          ? "collision.csv (collision)"
-                                          : "collision.csv: skipped (split";
-  EXPECT_NE(r.err.find(collision_split), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("collision.csv (collision)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("free_air_2.csv: skipped (split none)"), std::string::npos) << r.err;
   // --split is train or test.
   const CliRun bogus = cep("stats --recordings " + data.string() + " --split bogus");
   EXPECT_NE(bogus.exit_code, 0);

@@ -78,6 +78,8 @@ TEST_F(DatasetDirectoryTest, RefusesWhatItCannotRead) {
       << errorOf();
   write("manifest.json", R"({"recordings": [{"file": "a.csv", "split": "validation"}]})");
   EXPECT_NE(errorOf().find("split \"validation\" is not"), std::string::npos) << errorOf();
+  write("manifest.json", R"({"recordings": [], "recordings": []})");
+  EXPECT_NE(errorOf().find("manifest.json: duplicate key .recordings"), std::string::npos) << errorOf();
   write("manifest.json", R"({"files": []})");
   EXPECT_NE(errorOf().find("expected an array of recordings"), std::string::npos) << errorOf();
   EXPECT_THROW(io::listDatasetDirectory(dir_ / "a.csv"), Error);  // not a directory

@@ -39,7 +39,7 @@ class TempDir {
 };
 
 TEST(RecordingFile, FileThatDoesNotExist) {
-  const fs::path missing = fs::temp_directory_path() / "cep_no_such_dir_for_csv_test" / "run.csv";
+  const fs::path missing = fs::temp_directory_path() / ("cep_io_absent_" + std::to_string(::getpid())) / "run.csv";
   try {
     (void)io::readRecordingFile(missing);
     ADD_FAILURE() << "read a file that does not exist";
@@ -107,7 +107,7 @@ TEST(RecordingFile, InvalidRecordingLeavesExistingFileUntouched) {
 }
 
 TEST(RecordingFile, UnwritableDirectoryGivesOsReason) {
-  const fs::path file = fs::temp_directory_path() / "cep_no_such_dir_for_csv_test" / "run.csv";
+  const fs::path file = fs::temp_directory_path() / ("cep_io_absent_" + std::to_string(::getpid())) / "run.csv";
   try {
     io::writeRecordingFile(sixJointRecording(), file);
     ADD_FAILURE() << "wrote into a missing directory";

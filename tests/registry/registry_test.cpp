@@ -440,7 +440,7 @@ TEST(RegistryMigration, Version2DatabaseMovesItsBlobsIntoTheirOwnTables) {
     auto orphan = newModel({4}, 99);
     EXPECT_THROW(r.publishModel(orphan), NotFoundError);
   }
-  // The listed rows hold no blob any more.
+  // The listed rows hold no blob.
   const auto recordings = columnsOf(path, "recordings");
   EXPECT_EQ(std::count(recordings.begin(), recordings.end(), "content"), 0);
   const auto models = columnsOf(path, "models");
@@ -1187,6 +1187,12 @@ TEST(RegistryTaskReferences, TaskNamesFollowTheNameRule) {
   const auto plain = r.importRecording("t,tau1\n0,1\n0.5,2\n", "plain").recording.id;
   const std::string msg = messageOf<InvalidArgument>([&] { r.setTaskReference("pick", plain); });
   EXPECT_NE(msg.find("has no kind"), std::string::npos) << msg;
+  // A recording's task keys a reference: an import refuses one that breaks the rule.
+  std::string spaced = recordingCsv("free_air", 2);
+  spaced.replace(spaced.find("# task: pick\n"), 13, "# task: pick place\n");
+  const std::string refused = messageOf<RecordingError>([&] { r.importRecording(spaced, "spaced"); });
+  EXPECT_NE(refused.find("metadata task 'pick place': character ' ' at position 5"), std::string::npos) << refused;
+  EXPECT_FALSE(r.recordingByName("spaced").has_value());
 }
 
 TEST(RegistryErrors, EachFailureHasItsOwnClass) {

@@ -529,7 +529,7 @@ TEST(RunScenario, WritesTheRoleMetadataOnlyWhenTheScenarioSetsIt) {
   const Recording ref = runScenario(s);
   EXPECT_EQ(ref.meta("role"), "reference");
   EXPECT_TRUE(ref.hasReferenceRole());
-  EXPECT_EQ(ref.metadata.back().first, "role");  // after every other key: older files keep their bytes
+  EXPECT_EQ(ref.metadata.back().first, "role");  // after every other key, which keep their order
 }
 
 TEST(ContactEpisodes, GivesEachEventsClassesTimesAndPeakForce) {

@@ -1,5 +1,4 @@
-// Error paths and the defects an outside gRPC client found (issue #15 item 5, acceptance 4-5),
-// against an in-process TrainerServer on 127.0.0.1 with a real SQLite file, through the
+// Error paths of the Trainer and Registry services, against an in-process TrainerServer on 127.0.0.1 with a real SQLite file, through the
 // generated stubs: every status code each RPC can answer with, names and request ids, late
 // callers (a fault hook holds the server inside the transaction until the client's deadline
 // has passed), the quality gate, and what a listing reads from the file.
@@ -393,6 +392,18 @@ TEST_F(TrainerServiceErrors, ACancelledJobSaysWhoCancelledIt) {
   EXPECT_EQ(response.job().error(), "cancelled by ops:alice: wrong recordings");
   ASSERT_TRUE(cancelWith(*c.trainer, b, "", "", &response).ok());
   EXPECT_EQ(response.job().error().rfind("cancelled by grpc:", 0), 0U) << response.job().error();
+  // A client's text is stored escaped and cut short, never raw.
+  std::int64_t d = 0;
+  {
+    registry::Registry reg(db());
+    d = reg.createJob("train", "{}", "elsewhere:1");
+  }
+  ASSERT_TRUE(cancelWith(*c.trainer, d, "ops\nbob", std::string(5000, 'x') + "\x01", &response).ok());
+  const std::string error = response.job().error();
+  EXPECT_EQ(error.rfind("cancelled by ops\\nbob: xxx", 0), 0U) << error.substr(0, 80);
+  EXPECT_LT(error.size(), 300U);
+  EXPECT_EQ(error.find('\n'), std::string::npos);
+  EXPECT_NE(error.find("(5001 bytes)"), std::string::npos) << error;
 }
 
 // --- Late callers -----------------------------------------------------------------------------------

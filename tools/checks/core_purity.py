@@ -16,6 +16,7 @@ from cpp_lexer import strip
 
 PATTERNS = {
     "fstream": re.compile(r"#\s*include\s*<fstream>"),
+    "posix_io": re.compile(r"#\s*include\s*<(fcntl\.h|unistd\.h|sys/stat\.h|dirent\.h)>|::(open|write|fsync|rename|unlink)\s*\("),
     "filesystem": re.compile(r"#\s*include\s*<filesystem>|\bstd::filesystem\b"),
     "thread": re.compile(r"#\s*include\s*<(thread|mutex|shared_mutex|condition_variable|future)>|\bstd::(thread|jthread|mutex)\b"),
     "chrono": re.compile(r"#\s*include\s*<(chrono|ctime)>|\bstd::chrono\b"),

@@ -8,14 +8,18 @@ import pathlib
 import re
 import sys
 
-# Each component (top-level folder) and the components whose headers it may include.
+# Each part of the tree (a folder, or one file) and the components whose headers it may include;
+# a file follows the longest entry that contains it.
 ALLOWED = {
     "core": {"core"},
     "analysis": {"analysis", "core"},
     "io": {"io", "core"},
     "registry": {"registry", "core"},
     "sim": {"sim", "io", "core"},
-    "trainer": {"trainer", "registry", "analysis", "io", "core", "proto"},
+    # cep::trainer neither opens files nor speaks gRPC: the CLI opens files, the service speaks gRPC.
+    "trainer": {"trainer", "registry", "analysis", "core"},
+    "trainer/src/trainer_service.cpp": {"trainer", "registry", "analysis", "core", "proto"},
+    "trainer/cli": {"trainer", "registry", "analysis", "io", "core"},
     "client": {"client", "analysis", "io", "core"},
 }
 INCLUDE = re.compile(r'^\s*#\s*include\s*"cep/([a-z0-9_]+)/', re.M)
@@ -23,16 +27,29 @@ INCLUDE = re.compile(r'^\s*#\s*include\s*"cep/([a-z0-9_]+)/', re.M)
 FOLDER_OF = {"v1": "proto"}
 
 
+def rule_for(rel):
+    best = None
+    for part in ALLOWED:
+        if rel == part or rel.startswith(part + "/"):
+            if best is None or len(part) > len(best):
+                best = part
+    return best
+
+
 def main():
     root = pathlib.Path(sys.argv[1])
     bad = 0
-    for component, allowed in ALLOWED.items():
-        for path in sorted((root / component).rglob("*.[ch]pp")):
-            for m in INCLUDE.finditer(path.read_text(encoding="utf-8")):
-                if FOLDER_OF.get(m.group(1), m.group(1)) not in allowed:
-                    line = path.read_text(encoding="utf-8").count("\n", 0, m.start()) + 1
-                    print(f"{path}:{line}: {component} includes cep/{m.group(1)}/, but may use only {sorted(allowed)}")
-                    bad += 1
+    for path in sorted(root.rglob("*.[ch]pp")):
+        rel = path.relative_to(root).as_posix()
+        part = rule_for(rel)
+        if part is None:
+            continue
+        text = path.read_text(encoding="utf-8")
+        for m in INCLUDE.finditer(text):
+            if FOLDER_OF.get(m.group(1), m.group(1)) not in ALLOWED[part]:
+                line = text.count("\n", 0, m.start()) + 1
+                print(f"{path}:{line}: {part} includes cep/{m.group(1)}/, but may use only {sorted(ALLOWED[part])}")
+                bad += 1
     if bad == 0:
         print("layers: every include runs the allowed way")
     return 1 if bad else 0

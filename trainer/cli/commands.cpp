@@ -37,12 +37,6 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-std::string percent(double v, int digits = 2) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << 100.0 * v << " %";
-  return s.str();
-}
-
 /// Set from the SIGINT/SIGTERM handler (a lock-free atomic is async-signal-safe): the job
 /// stops at its next checkpoint and ends cancelled.
 std::atomic<bool> g_interrupted{false};
@@ -56,6 +50,9 @@ class CliJobControl final : public RegistryJobControl {
  public:
   CliJobControl(registry::Registry& reg, std::int64_t job, bool quiet)
       : RegistryJobControl(reg, job, g_interrupted), quiet_(quiet), tty_(isatty(fileno(stderr)) != 0) {}
+  StopRequest stopRequest() const override {
+    return {registry::JobState::kCancelled, "cancelled by cli: interrupted (SIGINT or SIGTERM)"};
+  }
   ~CliJobControl() override {
     if (bar_shown_) std::fprintf(stderr, "\n");
   }
@@ -137,6 +134,12 @@ void printModelSummary(const registry::ModelInfo& m, std::ostream& out) {
 }
 
 }  // namespace
+
+std::string percent(double v, int digits) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << 100.0 * v << " %";
+  return s.str();
+}
 
 registry::Registry openExistingRegistry(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path)) {
@@ -314,7 +317,7 @@ int runListJobs(const std::filesystem::path& registry, std::ostream& out) {
 int runShowModel(const std::filesystem::path& registry, std::int64_t version, std::ostream& out) {
   registry::Registry reg = openExistingRegistry(registry);
   const auto m = reg.model(version);
-  if (!m) throw registry::RegistryError("no model version " + std::to_string(version) + " in " + registry.string());
+  if (!m) throw registry::NotFoundError("no model version " + std::to_string(version) + " in " + registry.string());
   printModelSummary(*m, out);
   out << "artifact sha256 " << m->artifact_sha256 << " (" << m->artifact_bytes << " bytes), trained on "
       << m->training_recordings.size() << " recordings\n";

@@ -17,6 +17,9 @@
 
 namespace cep::trainer::cli {
 
+/// `v` as a percentage with `digits` decimals ("97.40 %").
+std::string percent(double v, int digits = 2);
+
 /// Opens a registry that must already exist (commands that only read or administer it should
 /// not create an empty database at a mistyped path). Throws Error naming the path.
 registry::Registry openExistingRegistry(const std::filesystem::path& path);
@@ -25,7 +28,8 @@ registry::Registry openExistingRegistry(const std::filesystem::path& path);
 struct ImportOptions {
   std::filesystem::path recordings;
   std::filesystem::path registry = "var/cep.db";
-  std::optional<Split> split;   ///< this split for all; nullopt = the manifest's, else none
+  /// This split for all; nullopt = the manifest's, else the recording's `split` metadata, else none.
+  std::optional<Split> split;
 };
 int runImport(const ImportOptions& o, std::ostream& out);
 

@@ -13,6 +13,7 @@
 #include "cep/core/contact_event_pipeline.hpp"
 #include "cep/core/error.hpp"
 #include "cep/core/model_artifact.hpp"
+#include "cep/core/name_rule.hpp"
 #include "cep/core/number_format.hpp"
 #include "cep/core/training_set.hpp"
 #include "cep/io/dataset_directory.hpp"
@@ -51,10 +52,13 @@ bool selected(const EvaluateOptions& o, const std::string& name, Split split, co
   return !o.task || task == *o.task;
 }
 
-void note(Selection& s, const std::string& name, Split split, const std::string& task, const EvaluateOptions& o) {
+/// Counts what the search found; returns whether the recording is selected (and lists it).
+bool note(Selection& s, const std::string& name, Split split, const std::string& task, const EvaluateOptions& o) {
   ++s.splits_seen[splitName(split)];
   if (!task.empty()) s.tasks_seen.insert(task);
-  if (selected(o, name, split, task)) s.names.push_back(name);
+  if (!selected(o, name, split, task)) return false;
+  s.names.push_back(name);
+  return true;
 }
 
 Selection fromDirectory(const EvaluateOptions& o) {
@@ -76,8 +80,7 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
   s.searched = "the registry " + o.registry.string();
   for (const auto& r : reg.listRecordings()) {
     const Split split = r.split;
-    note(s, r.name, split, r.task, o);
-    if (!s.names.empty() && s.names.back() == r.name) s.pool.emplace(r.name, reg.loadRecording(r.id));
+    if (note(s, r.name, split, r.task, o)) s.pool.emplace(r.name, reg.loadRecording(r.id));
   }
   for (const auto& name : std::vector<std::string>(s.names)) {  // the references they name
     const auto ref = s.pool.at(name).meta("reference");
@@ -93,6 +96,7 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
   m << "no recordings to evaluate in " << s.searched << " (split " << splitName(o.split);
   if (o.task) m << ", task \"" << *o.task << "\"";
   m << "); it holds";
+  if (s.splits_seen.empty()) m << " no recordings;";
   for (const auto& [split, n] : s.splits_seen) m << ' ' << n << " of split " << split << ',';
   if (o.task) {
     m << " tasks:";
@@ -103,16 +107,19 @@ Selection fromRegistry(const registry::Registry& reg, const EvaluateOptions& o) 
     m << " the directory has no manifest.json (cep-sim dataset writes one; cep-sim run does not) and no recording "
          "carries a `split` metadata line;";
   }
-  m << " pass --split all to replay every recording";
+  m << (o.task ? " check --task, or pass --split all to replay every split" : " pass --split all to replay every recording");
   throw Error(m.str());
 }
 
 /// The pipeline inputs of the selected recordings, each with its reference (DBM, HYBRID).
-std::vector<LabellingInput> replayInputs(const Selection& s, DetectionMethod method) {
+std::vector<LabellingInput> replayInputs(const Selection& s, DetectionMethod method, bool named) {
   std::vector<LabellingInput> inputs;
   for (const auto& name : s.names) {
     const Recording& r = s.pool.at(name);
-    if (isTaskReference(r)) continue;  // the task's nominal run: a reference, not an example
+    if (isTaskReference(r)) {  // the task's nominal run: a reference, not an example
+      if (named) throw Error("--recording " + name + ": it is the reference run of its task, not an example to score");
+      continue;
+    }
     // Free-air runs without ground truth are skipped by the replay; with it they count false stops.
     LabellingInput in{name, &r, nullptr};
     if (const auto ref = r.meta("reference"); ref && s.pool.count(*ref) != 0) in.reference = &s.pool.at(*ref);
@@ -125,11 +132,6 @@ std::vector<LabellingInput> replayInputs(const Selection& s, DetectionMethod met
   return inputs;
 }
 
-std::string percent(double v, int digits = 2) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << 100.0 * v << " %";
-  return s.str();
-}
 
 std::string horizonText(double seconds) { return "onset + " + std::to_string(std::lround(seconds * 1000)) + " ms"; }
 
@@ -229,6 +231,11 @@ void writeDumps(const std::filesystem::path& dir, const std::vector<ReplayResult
   std::filesystem::create_directories(dir);
   for (const auto& r : results) {
     const Recording& rec = s.pool.at(r.name);
+    // Names become file names: one that breaks the rule (stored before the registry checked
+    // names) must not lead out of `dir`.
+    if (const std::string problem = nameProblem(r.name); !problem.empty()) {
+      throw Error("--dump: recording name '" + quoteExcerpt(r.name) + "' cannot be a file name: " + problem);
+    }
     const std::filesystem::path path = dir / (r.name + ".csv");
     std::ofstream f(path);
     f << "t,detected,verdict,frame_verdict,p_none,p_task_contact,p_control_contact,p_collision,reaction,label,event\n";
@@ -258,7 +265,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
     version = active->version;
   }
   const auto info = reg.model(version);
-  if (!info) throw registry::RegistryError("no model version " + std::to_string(version) + " in " + o.registry.string());
+  if (!info) throw registry::NotFoundError("no model version " + std::to_string(version) + " in " + o.registry.string());
   auto model = std::make_shared<const PipelineModel>(parseArtifact(reg.modelArtifact(version), "model " + std::to_string(version)));
 
   const Selection s = o.recordings ? fromDirectory(o) : fromRegistry(reg, o);
@@ -272,7 +279,7 @@ int runEvaluate(const EvaluateOptions& o, std::ostream& out) {
   replay_options.hold_frames = o.hold_frames;
   replay_options.filter = o.filter;
   replay_options.evaluation.decision_horizon_s = o.decision_horizon_s;
-  const auto results = replayRecordings(model, replayInputs(s, model->artifact().method), replay_options);
+  const auto results = replayRecordings(model, replayInputs(s, model->artifact().method, !o.names.empty()), replay_options);
   analysis::Evaluation all;
   for (const auto& r : results) all.merge(r.evaluation);
   const analysis::EvaluationSummary summary = analysis::summarise(all, o.decision_horizon_s);

@@ -235,8 +235,14 @@ T found(std::optional<T> value, const std::string& what) {
   return std::move(*value);
 }
 
+/// [characters] longest actor or reason a client's text keeps in the audit log or a job's error.
+constexpr std::size_t kMaxAuditText = 200;
+
+/// A client's free text as the registry stores it: control bytes escaped, cut at kMaxAuditText.
+std::string auditText(const std::string& text) { return quoteExcerpt(text, kMaxAuditText); }
+
 std::string actorOf(const std::string& requested, const grpc::ServerContext& context) {
-  return requested.empty() ? "grpc:" + context.peer() : requested;
+  return requested.empty() ? "grpc:" + context.peer() : auditText(requested);
 }
 
 grpc::Status shuttingDown() {
@@ -443,7 +449,7 @@ class TrainerService final : public pb::Trainer::Service {
     return guarded("CancelJob", [&] {
       const std::int64_t id = request->job_id();
       const std::string reason = "cancelled by " + actorOf(request->actor(), *context) +
-                                 (request->reason().empty() ? "" : ": " + request->reason());
+                                 (request->reason().empty() ? "" : ": " + auditText(request->reason()));
       bool running_here = false;
       {
         const std::lock_guard lock(s_.mu);
@@ -521,7 +527,8 @@ class RegistryService final : public pb::Registry::Service {
     return guarded("ActivateModel", [&] {
       const auto before = s_.registry->activeModel();
       const std::string actor = actorOf(request->actor(), *context);
-      s_.registry->activateModel(request->version(), actor, request->reason(), request->force(), callerWrite(*context));
+      s_.registry->activateModel(request->version(), actor, auditText(request->reason()), request->force(),
+                                 callerWrite(*context));
       spdlog::info("ActivateModel: version {} active (was {}), by {}{}", request->version(),
                    before ? std::to_string(before->version) : "none", actor, request->force() ? ", forced" : "");
       toProto(found(s_.registry->model(request->version()), modelName(request->version())), response->mutable_model());
@@ -535,7 +542,7 @@ class RegistryService final : public pb::Registry::Service {
     return guarded("Rollback", [&] {
       const auto before = s_.registry->activeModel();
       const std::string actor = actorOf(request->actor(), *context);
-      const std::int64_t version = s_.registry->rollback(actor, request->reason(), callerWrite(*context));
+      const std::int64_t version = s_.registry->rollback(actor, auditText(request->reason()), callerWrite(*context));
       spdlog::info("Rollback: version {} active again (was {}), by {}", version,
                    before ? std::to_string(before->version) : "none", actor);
       toProto(found(s_.registry->model(version), modelName(version)), response->mutable_model());

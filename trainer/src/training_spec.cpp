@@ -151,7 +151,8 @@ const std::map<std::string, Setter, std::less<>>& fieldSetters() {
       {"folds",
        [](TrainingSpec& s, const json& v, const std::string& p) {
          const std::uint64_t folds = getCount(v, p);
-         if (folds > static_cast<std::uint64_t>(kMaxFolds)) outOfRange("folds", "in [2, 100]", std::to_string(folds));
+         if (folds > static_cast<std::uint64_t>(kMaxFolds))
+           outOfRange("folds", "in [2, " + std::to_string(kMaxFolds) + "]", std::to_string(folds));
          s.folds = static_cast<int>(folds);
        }},
       {"log2_c", [](TrainingSpec& s, const json& v, const std::string& p) { s.log2_c = getNumbers(v, p); }},

@@ -1,6 +1,7 @@
 #pragma once
 /// @file
-/// The one rule for names that become keys or file names: recordings, scenarios, tasks, robots.
+/// The one rule for names that become keys or file names: recordings, scenarios and their
+/// references, tasks (checked by the scenario parser and the registry's import).
 /// A name is 1 to kMaxNameLength characters of A-Z a-z 0-9 _ - . and does not start with '.' or
 /// '-' (so it is never a hidden file, a path step like "..", or an option). Also the excerpt
 /// helper every error message uses to quote untrusted bytes.

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// The model registry: one SQLite file (WAL, foreign keys, versioned schema) holding the
-/// recordings a model is trained from, the free-air reference of every task, training jobs,
+/// recordings a model is trained from, the reference run of every task, training jobs,
 /// models with their artifacts and reports, and an audit log of activations and rollbacks.
 ///
 /// Every multi-step change runs in one transaction (BEGIN IMMEDIATE … COMMIT), so a process
@@ -109,10 +109,10 @@ struct RecordingInfo {
   std::string name;              ///< unique name, following the name rule (cep::requireValidName); the file stem for directory imports
   std::string robot;             ///< metadata `robot` ("" if absent)
   std::string task;              ///< metadata `task` ("" if absent)
-  /// Metadata `kind` (SPEC §3); nullopt if absent, or for a value outside SPEC §3 stored before
-  /// the reader refused such values.
+  /// Metadata `kind` (SPEC §3); nullopt if absent or outside SPEC §3 (a row the import of an
+  /// earlier build stored; loadRecording() reports such content as DataCorruptionError).
   std::optional<RecordingKind> kind;
-  std::string reference;         ///< metadata `reference`: name of the task's free-air run ("" if absent)
+  std::string reference;         ///< metadata `reference`: name of the task's reference run, free air or with the task's own contacts ("" if absent)
   Split split = Split::kUnassigned;  ///< the dataset half it was imported into
   int contacts = -1;             ///< metadata `contacts`, a non-negative integer (-1 if absent)
   double sample_rate_hz = 0.0;   ///< [Hz] Recording::sampleRateHz()
