@@ -265,8 +265,8 @@ void requireInReach(const IkGoal& g) {
     if (!free.converged) continue;
     for (std::size_t j = 0; j < kJointCount; ++j) {
       if (std::abs(free.q[j]) > kJointLimitRad[j]) {
-        throw InvalidArgument("kinematics: the tool pose at " + point(g.p) + " needs joint " + std::to_string(j + 1) +
-                              " at " + toShortest(std::round(free.q[j] * 1e4) / 1e4) + " rad, beyond its limit of ±" +
+        throw InvalidArgument("kinematics: the tool pose at " + point(g.p) + " was reached only with joint " +
+                              std::to_string(j + 1) + " at " + toShortest(std::round(free.q[j] * 1e4) / 1e4) + " rad, beyond its limit of ±" +
                               toShortest(std::round(kJointLimitRad[j] * 1e4) / 1e4) + " rad");
       }
     }

@@ -459,7 +459,9 @@ TEST_P(TrainerServiceLateCall, ACallWhoseDeadlinePassedBeforeItsCommitChangesNot
   const std::int64_t job = prepare();
   const std::string before = state();
   held_->arm(GetParam().point);
-  const grpc::Status late = call(c, job, 500ms);
+  // The deadline leaves a loaded machine time to reach the held point; the point is held until
+  // after the client has given up, so the call is late however long the deadline is.
+  const grpc::Status late = call(c, job, 2000ms);
   EXPECT_EQ(late.error_code(), StatusCode::DEADLINE_EXCEEDED) << late.error_message();
   ASSERT_TRUE(held_->entered()) << "the server never reached " << GetParam().point;
   ASSERT_TRUE(held_->release());

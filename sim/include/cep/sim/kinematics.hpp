@@ -63,8 +63,9 @@ struct IkSolution {
 /// beyond the flange) at `position` [m] and, when given, the tool's frame at `orientation`
 /// (unit quaternion w, x, y, z; normalised here). Damped least squares from `start` and a few
 /// fixed starts; of the solutions within the joint limits the one nearest `start` is returned.
-/// Throws InvalidArgument when the pose is out of the arm's reach, when it is reachable only
-/// with a joint beyond its limit (naming the joint and the angle), or when no start converges
+/// Throws InvalidArgument when the pose is out of the arm's reach, when the descent reached it
+/// only with a joint beyond its limit (naming the joint and the angle of that solution; a
+/// solution within the limits may exist from another start), or when no start converges
 /// (quoting the best residual), and for non-finite inputs.
 IkSolution solveToolPose(const Vec3& position, const std::optional<Quat>& orientation, double tool_length_m,
                          const Joints& start = kHomeQ);
