@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Tests of the source checks in tools/checks/: each must flag what it exists to flag."""
 import pathlib
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -16,6 +17,7 @@ def run(script, *args):
 class CorePurity(unittest.TestCase):
     def setUp(self):
         self.dir = pathlib.Path(tempfile.mkdtemp())
+        self.addCleanup(shutil.rmtree, self.dir)
         (self.dir / "src").mkdir()
         self.allow = self.dir / "allow.txt"
         self.allow.write_text("")
@@ -49,6 +51,7 @@ class CorePurity(unittest.TestCase):
 class FunctionLengths(unittest.TestCase):
     def test_measures_bodies_and_fails_above_the_limit(self):
         d = pathlib.Path(tempfile.mkdtemp())
+        self.addCleanup(shutil.rmtree, d)
         body = "\n".join(f"  x += {i};" for i in range(10))
         (d / "a.cpp").write_text(
             "namespace n {\nint shortOne(int x) {\n  return x;\n}\n"

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 #include <sqlite3.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <optional>
@@ -156,21 +157,26 @@ TEST(SqliteErrors, ResultCodesChooseTheErrorClass) {
 
 TEST(SqliteErrors, ABusyWriterGetsABusyStorageError) {
   // Two connections need a file.
-  const std::string path = ::testing::TempDir() + "cep_sqlite_busy_test.db";
-  std::remove(path.c_str());
-  Database first(path);
-  Database second(path);
-  second.setBusyTimeout(20);
-  first.exec("PRAGMA journal_mode=WAL");
-  Transaction holding(first);
-  try {
-    Transaction blocked(second);
-    ADD_FAILURE() << "a second writer got the lock";
-  } catch (const StorageError& e) {
-    EXPECT_EQ(e.cause(), StorageError::Cause::kBusy) << e.what();
+  const std::string path = ::testing::TempDir() + "cep_sqlite_busy_test_" + std::to_string(::getpid()) + ".db";
+  const auto removeFiles = [&] {
+    for (const char* suffix : {"", "-wal", "-shm"}) std::remove((path + suffix).c_str());
+  };
+  removeFiles();
+  {
+    Database first(path);
+    Database second(path);
+    second.setBusyTimeout(20);
+    first.exec("PRAGMA journal_mode=WAL");
+    Transaction holding(first);
+    try {
+      Transaction blocked(second);
+      ADD_FAILURE() << "a second writer got the lock";
+    } catch (const StorageError& e) {
+      EXPECT_EQ(e.cause(), StorageError::Cause::kBusy) << e.what();
+    }
+    holding.rollback();
   }
-  holding.rollback();
-  std::remove(path.c_str());
+  removeFiles();  // after both connections closed, which is when SQLite stops using -wal and -shm
 }
 
 }  // namespace
