@@ -5,7 +5,7 @@
 find_program(CEP_PROTOC protoc REQUIRED)
 find_program(CEP_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 
-set(CEP_PROTO_NAMES common trainer registry)
+set(CEP_PROTO_NAMES common trainer registry monitor)
 set(CEP_PROTO_SRC_DIR ${CMAKE_CURRENT_SOURCE_DIR})
 set(CEP_PROTO_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 
