@@ -72,6 +72,7 @@ add_subdirectory(io)
 add_subdirectory(proto)
 add_subdirectory(registry)
 add_subdirectory(trainer)
+add_subdirectory(server)
 add_subdirectory(sim)
 add_subdirectory(client)
 

@@ -4,6 +4,7 @@
 # SQLite, logging, threads or clocks here (tests/checks: CorePurity).
 add_library(cep_core STATIC
   src/frame.cpp
+  src/frame_layout.cpp
   src/recording.cpp
   src/name_rule.cpp
   src/json_unique.cpp

@@ -94,6 +94,7 @@ void ContactEventPipeline::reset() noexcept {
   policy_.reset();
   step_ = PipelineStep{};
   started_ = false;
+  origin_.reset();
   tbm_since_ = kNever;
   dbm_since_ = kNever;
   filter_.endEvent();
@@ -109,7 +110,7 @@ const PipelineStep& ContactEventPipeline::process(const Frame& frame) {
   // Everything that can reject the frame has been checked: from here on the state changes.
   if (!started_) {
     started_ = true;
-    t0_ = frame.t;
+    t0_ = origin_.value_or(frame.t);
   }
   last_t_ = frame.t;
 

@@ -551,3 +551,31 @@ TEST(ContactEventPipeline, ResetForgetsTheStream) {
 
 }  // namespace
 }  // namespace cep
+
+namespace cep {
+namespace {
+
+TEST(ContactEventPipeline, ATimeOriginAlignsAPipelineThatJoinsARunningStream) {
+  // A DBM pipeline started at frame k with the stream's origin sees the same reference frames
+  // (so the same distances) as one that ran from frame 0; without the origin it is shifted.
+  const Recording& run = task().collision;
+  const auto reference = std::make_shared<const Recording>(task().free_air);
+  ContactEventPipeline whole(dbmModel(), kFullRobot, {}, reference);
+  ContactEventPipeline joined(dbmModel(), kFullRobot, {}, reference);
+  ContactEventPipeline unaligned(dbmModel(), kFullRobot, {}, reference);
+  joined.setTimeOrigin(run.frames.front().t);
+  const std::size_t k = 700;
+  std::size_t compared = 0, differing = 0;
+  for (std::size_t i = 0; i < run.frames.size(); ++i) {
+    const double d = whole.process(run.frames[i]).distance;
+    if (i < k) continue;
+    EXPECT_EQ(joined.process(run.frames[i]).distance, d) << "frame " << i;
+    differing += unaligned.process(run.frames[i]).distance != d ? 1 : 0;
+    ++compared;
+  }
+  EXPECT_GT(compared, 1000U);
+  EXPECT_GT(differing, compared / 2) << "the check cannot tell an aligned pipeline from a shifted one";
+}
+
+}  // namespace
+}  // namespace cep

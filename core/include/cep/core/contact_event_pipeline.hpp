@@ -106,8 +106,12 @@ class ContactEventPipeline {
   /// value in a channel the model needs, or a time that does not increase; the pipeline's
   /// state is unchanged by a rejected frame. No heap allocation on the accepted path.
   const PipelineStep& process(const Frame& frame);
-  /// Forgets the stream (window, reference alignment, reaction state).
+  /// Forgets the stream (window, reference alignment and time origin, reaction state).
   void reset() noexcept;
+  /// Aligns the reference run by time since `t0` [s] instead of since the first frame this
+  /// pipeline sees: a pipeline that joins a running stream (a hot swap) aligns as the stream's
+  /// first pipeline does. Takes effect if called before the first frame (or after reset()).
+  void setTimeOrigin(double t0) noexcept { origin_ = t0; }
   /// Re-arms the reaction policy only (an operator's explicit resume after a stop); the
   /// feature window and reference alignment are kept.
   void resumeReactions() noexcept { policy_.reset(); }
@@ -141,6 +145,7 @@ class ContactEventPipeline {
   std::size_t dbm_since_ = kNever;   // frames since the last DBM flag
   static constexpr std::size_t kNever = static_cast<std::size_t>(-1);
   double t0_ = 0.0;
+  std::optional<double> origin_;     // setTimeOrigin()
   double last_t_ = 0.0;
 };
 
