@@ -7,6 +7,7 @@ add_executable(cep_core_tests
   support/test_data.cpp
   support/test_model.cpp
   core/frame_test.cpp
+  core/frame_layout_test.cpp
   core/recording_csv_test.cpp
   core/name_rule_test.cpp
   core/json_unique_test.cpp
@@ -164,3 +165,40 @@ add_test(NAME Checks.FunctionLengths
           ${PROJECT_SOURCE_DIR}/trainer ${PROJECT_SOURCE_DIR}/sim ${PROJECT_SOURCE_DIR}/client)
 # The components include each other's headers only downwards (docs/architecture.md).
 add_test(NAME Checks.Layers COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/checks/layers.py ${PROJECT_SOURCE_DIR})
+
+# Tests of cep::server: sessions as a unit; the Monitor service over real loopback gRPC with a
+# real SQLite registry (server = core, bad input, hot swap, health, reflection, metrics).
+# gRPC's standard health and reflection protocols, for clients in the tests (Debian ships
+# their server side only).
+set(cep_grpc_std_dir ${CMAKE_CURRENT_BINARY_DIR}/grpc_std)
+set(cep_grpc_std_sources)
+foreach(name grpc/health/v1/health grpc/reflection/v1alpha/reflection)
+  set(out ${cep_grpc_std_dir}/${name})
+  add_custom_command(
+    OUTPUT ${out}.pb.cc ${out}.pb.h ${out}.grpc.pb.cc ${out}.grpc.pb.h
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${cep_grpc_std_dir}
+    COMMAND ${CEP_PROTOC} --proto_path=${CMAKE_CURRENT_SOURCE_DIR}/server/proto --cpp_out=${cep_grpc_std_dir}
+      --grpc_out=${cep_grpc_std_dir} --plugin=protoc-gen-grpc=${CEP_GRPC_CPP_PLUGIN}
+      ${CMAKE_CURRENT_SOURCE_DIR}/server/proto/${name}.proto
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/proto/${name}.proto
+    COMMENT "protoc ${name}.proto (tests)"
+    VERBATIM)
+  list(APPEND cep_grpc_std_sources ${out}.pb.cc ${out}.grpc.pb.cc)
+endforeach()
+add_library(cep_grpc_std_test_protos STATIC ${cep_grpc_std_sources})
+target_include_directories(cep_grpc_std_test_protos SYSTEM PUBLIC ${cep_grpc_std_dir})
+target_link_libraries(cep_grpc_std_test_protos PUBLIC protobuf::libprotobuf gRPC::grpc++)
+target_compile_options(cep_grpc_std_test_protos PRIVATE -w)
+
+add_executable(cep_server_tests
+  support/test_data.cpp
+  support/test_model.cpp
+  server/server_fixture.cpp
+  server/monitor_stream_test.cpp
+)
+target_include_directories(cep_server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/server/src)
+target_link_libraries(cep_server_tests PRIVATE cep::server cep::proto cep_grpc_std_test_protos cep::registry cep::core
+  gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_server_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_server_tests cep-trainer cep-server)
+gtest_discover_tests(cep_server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
