@@ -26,10 +26,6 @@ int fieldOf(std::string_view name) {
 
 FrameLayout FrameLayout::parse(std::span<const std::string> columns) {
   if (columns.empty()) throw InvalidArgument("channels: no columns given");
-  if (columns.size() > kMaxColumns) {
-    throw InvalidArgument("channels: " + std::to_string(columns.size()) + " columns, at most " +
-                          std::to_string(kMaxColumns) + " exist");
-  }
   FrameLayout layout;
   std::array<bool, kMaxColumns> seen{};
   for (std::size_t i = 0; i < columns.size(); ++i) {
@@ -40,7 +36,7 @@ FrameLayout FrameLayout::parse(std::span<const std::string> columns) {
     }
     if (seen[static_cast<std::size_t>(field)]) throw InvalidArgument("channels: column '" + columns[i] + "' repeated");
     seen[static_cast<std::size_t>(field)] = true;
-    layout.field_[i] = static_cast<unsigned char>(field);
+    layout.field_[i] = static_cast<unsigned char>(field);  // i < kMaxColumns: the names so far are distinct
   }
   layout.size_ = columns.size();
   const auto group = [&](std::size_t first, std::size_t count, const char* names) {

@@ -62,7 +62,7 @@ std::shared_ptr<const ServedModel> ModelStore::load(std::int64_t version) {
   try {
     served->model = std::make_shared<const PipelineModel>(parseArtifact(bytes, "model version " + std::to_string(version)));
   } catch (const ModelError& e) {
-    throw ModelError("model version " + std::to_string(version) + " cannot be served: " + e.what());
+    throw ModelError("model version " + std::to_string(version) + " cannot be served: " + reason(e));
   }
   const std::lock_guard lock(mu_);
   versions_[version] = served;

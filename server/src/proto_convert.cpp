@@ -56,7 +56,7 @@ ReactionPolicyConfig applyOverrides(const pb::ReactionPolicyOverrides& o, Reacti
   try {
     c.validate();
   } catch (const InvalidArgument& e) {
-    throw InvalidArgument(std::string("policy: ") + e.what());
+    throw InvalidArgument("policy: " + reason(e));
   }
   return c;
 }

@@ -56,7 +56,7 @@ std::unique_ptr<ContactEventPipeline> Session::makePipeline(const ServedModel& m
   try {
     return std::make_unique<ContactEventPipeline>(model.model, spec_.layout.channels(), spec_.policy, reference);
   } catch (const InvalidArgument& e) {
-    throw InvalidArgument("model version " + std::to_string(model.version) + ": " + e.what());
+    throw InvalidArgument("model version " + std::to_string(model.version) + ": " + reason(e));
   }
 }
 
@@ -95,7 +95,7 @@ void Session::process(const FrameIn& in, SessionVerdict& out) {
   try {
     pipeline_->process(frame_);
   } catch (const InvalidArgument& e) {
-    reject(out, "frame " + std::to_string(in.seq) + ": " + e.what());
+    reject(out, "frame " + std::to_string(in.seq) + ": " + reason(e));
     return;
   }
   if (!started_) {
@@ -130,7 +130,7 @@ void Session::adoptNewerModel(std::uint64_t seq) {
     shadow_.reset();
     shadow_model_.reset();
     refused_version_ = next->version;
-    if (observer_) observer_->switchRefused(next->version, e.what());
+    if (observer_) observer_->switchRefused(next->version, reason(e));
   }
 }
 
@@ -141,7 +141,7 @@ void Session::advanceShadow(std::uint64_t seq) {
     // The frame suits the running model but not the new one: a replay from the shadow's
     // start would differ, so this stream keeps its version.
     refused_version_ = shadow_model_->version;
-    if (observer_) observer_->switchRefused(shadow_model_->version, e.what());
+    if (observer_) observer_->switchRefused(shadow_model_->version, reason(e));
     shadow_.reset();
     shadow_model_.reset();
     return;

@@ -22,7 +22,9 @@ using grpc::StatusCode;
 
 namespace {
 
-Status error(StatusCode code, const std::string& message) { return {code, "cep: " + message}; }
+Status error(StatusCode code, const std::string& message) {
+  return {code, message.rfind("cep: ", 0) == 0 ? message : "cep: " + message};
+}
 
 std::int64_t nowUnixMs() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
@@ -238,7 +240,7 @@ Status StreamReactor::open(const pb::OpenStream& o) {
     spec.layout = FrameLayout::parse(columns);
     spec.policy = applyOverrides(o.policy(), service_.options().policy);
   } catch (const InvalidArgument& e) {
-    return refuse(StatusCode::INVALID_ARGUMENT, e.what());
+    return refuse(StatusCode::INVALID_ARGUMENT, reason(e));
   }
   std::shared_ptr<const ServedModel> model;
   std::shared_ptr<const TaskReference> reference;
@@ -251,9 +253,9 @@ Status StreamReactor::open(const pb::OpenStream& o) {
     }
     if (!o.task().empty()) reference = service_.store().reference(o.task());
   } catch (const registry::NotFoundError& e) {
-    return refuse(StatusCode::NOT_FOUND, e.what());
+    return refuse(StatusCode::NOT_FOUND, reason(e));
   } catch (const std::exception& e) {
-    return refuse(StatusCode::FAILED_PRECONDITION, e.what());
+    return refuse(StatusCode::FAILED_PRECONDITION, reason(e));
   }
   if (!service_.claimSession()) {
     counters.sessions_refused_full.fetch_add(1, std::memory_order_relaxed);
@@ -277,7 +279,7 @@ Status StreamReactor::open(const pb::OpenStream& o) {
   try {
     session_ = std::make_unique<Session>(std::move(spec), model, &service_.store(), reference, this);
   } catch (const InvalidArgument& e) {
-    return refuse(StatusCode::INVALID_ARGUMENT, e.what());
+    return refuse(StatusCode::INVALID_ARGUMENT, reason(e));
   }
   live_session_.store(session_.get(), std::memory_order_release);
 
