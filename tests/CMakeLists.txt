@@ -196,6 +196,7 @@ add_executable(cep_server_tests
   server/server_fixture.cpp
   server/monitor_stream_test.cpp
   server/monitor_errors_test.cpp
+  server/hot_swap_test.cpp
 )
 target_include_directories(cep_server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(cep_server_tests PRIVATE cep::server cep::proto cep_grpc_std_test_protos cep::registry cep::core

@@ -146,9 +146,11 @@ void Session::advanceShadow(std::uint64_t seq) {
     shadow_model_.reset();
     return;
   }
-  // The switch waits for a warm window and for the running policy to be nominal, so it never
-  // releases a stop or ends a compliant phase by itself.
-  if (!shadow_->last().window_ready || pipeline_->policyState() != PolicyState::kNominal) return;
+  // The switch waits for a warm window, and for the running policy to be nominal or in the
+  // state the new one is in, so a swap never releases a stop or ends a compliant phase by
+  // itself (an operator's resume re-arms both pipelines).
+  const PolicyState running = pipeline_->policyState();
+  if (!shadow_->last().window_ready || (running != PolicyState::kNominal && running != shadow_->policyState())) return;
   switched_ = ModelSwitch{model_->version, shadow_model_->version, seq, shadow_started_seq_};
   pipeline_ = std::move(shadow_);
   model_ = std::move(shadow_model_);

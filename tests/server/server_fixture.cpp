@@ -1,5 +1,6 @@
 #include "server/server_fixture.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "cep/core/recording_csv.hpp"
@@ -39,7 +40,7 @@ pb::StreamRequest framesOf(const Recording& r, std::size_t first, std::size_t co
 }
 
 StreamResult streamRecording(pb::Monitor::Stub& stub, const Recording& r, const pb::OpenStream& open, std::size_t batch,
-                             const std::function<void(std::size_t)>& between) {
+                             const std::function<void(std::size_t)>& between, bool resume_after_stop) {
   StreamResult result;
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
@@ -62,6 +63,7 @@ StreamResult streamRecording(pb::Monitor::Stub& stub, const Recording& r, const 
         result.closed = true;
         return true;
       }
+      if (resp.has_resumed()) continue;
     }
     return false;
   };
@@ -69,7 +71,15 @@ StreamResult streamRecording(pb::Monitor::Stub& stub, const Recording& r, const 
     result.opened = resp.opened();
     for (std::size_t first = 0; first < r.frames.size(); first += batch) {
       if (!stream->Write(framesOf(r, first, batch)) || !readUntilVerdicts()) break;
-      if (between) between(std::min(first + batch, r.frames.size()));
+      const std::size_t sent = std::min(first + batch, r.frames.size());
+      if (resume_after_stop && sent < r.frames.size() &&
+          result.verdicts.back().policy_state() == pb::POLICY_STATE_STOPPED) {
+        pb::StreamRequest resume;
+        resume.mutable_resume()->set_reason("test operator");
+        if (!stream->Write(resume)) break;
+        result.resumed_before.push_back(sent);
+      }
+      if (between) between(sent);
     }
     pb::StreamRequest close;
     close.mutable_close();
@@ -83,11 +93,15 @@ StreamResult streamRecording(pb::Monitor::Stub& stub, const Recording& r, const 
 }
 
 std::vector<PipelineStep> offlineReplay(std::shared_ptr<const PipelineModel> model, const Recording& r,
-                                        std::shared_ptr<const Recording> reference, std::size_t first) {
+                                        std::shared_ptr<const Recording> reference, std::size_t first,
+                                        const std::vector<std::size_t>& resumes) {
   ContactEventPipeline p(std::move(model), r.channels, {}, std::move(reference));
   p.setTimeOrigin(r.frames.front().t);
   std::vector<PipelineStep> steps;
-  for (std::size_t i = first; i < r.frames.size(); ++i) steps.push_back(p.process(r.frames[i]));
+  for (std::size_t i = first; i < r.frames.size(); ++i) {
+    if (std::find(resumes.begin(), resumes.end(), i) != resumes.end()) p.resumeReactions();
+    steps.push_back(p.process(r.frames[i]));
+  }
   return steps;
 }
 

@@ -31,6 +31,7 @@ struct StreamResult {
   std::vector<pb::ModelSwitched> switches;
   std::vector<std::size_t> switch_before;        ///< verdicts received before each switch message
   bool closed = false;                           ///< the server answered `close`
+  std::vector<std::size_t> resumed_before;       ///< with resume_after_stop: frame indexes a resume preceded
   grpc::Status status;
 };
 
@@ -40,14 +41,19 @@ pb::OpenStream openFor(const Recording& r, const std::string& robot, const std::
 pb::StreamRequest framesOf(const Recording& r, std::size_t first, std::size_t count);
 
 /// Streams `r` lock-step (a batch, then its responses), closes, and reads the status.
-/// `between` (optional) runs after each batch with the number of frames sent so far.
+/// `between` (optional) runs after each batch with the number of frames sent so far. With
+/// `resume_after_stop`, a batch whose verdicts end stopped is followed by a resume (an
+/// operator's), as open-loop replays re-arm the policy.
 StreamResult streamRecording(pb::Monitor::Stub& stub, const Recording& r, const pb::OpenStream& open,
-                             std::size_t batch = 16, const std::function<void(std::size_t)>& between = {});
+                             std::size_t batch = 16, const std::function<void(std::size_t)>& between = {},
+                             bool resume_after_stop = false);
 
 /// The offline replay of `r` through a ContactEventPipeline, from frame `first` (with the
-/// stream's time origin, as a pipeline that joins the stream there).
+/// stream's time origin, as a pipeline that joins the stream there), with the reactions
+/// re-armed before each frame index in `resumes`.
 std::vector<PipelineStep> offlineReplay(std::shared_ptr<const PipelineModel> model, const Recording& r,
-                                        std::shared_ptr<const Recording> reference = nullptr, std::size_t first = 0);
+                                        std::shared_ptr<const Recording> reference = nullptr, std::size_t first = 0,
+                                        const std::vector<std::size_t>& resumes = {});
 
 /// Asserts that `v` is the verdict `step` describes (label, probabilities within 1e-12,
 /// detection, distance, reaction).

@@ -3,7 +3,8 @@
 /// One robot stream of the classifier server, without the gRPC around it: the frame layout
 /// the robot declared, its ContactEventPipeline, sequence accounting, the hot swap (a new
 /// model's pipeline runs in shadow on the live frames until its window is full, then takes
-/// over at a frame boundary), and the contact events and reaction changes Watch reports.
+/// over at a frame boundary, once the running reaction policy is nominal or in the same state
+/// as the new one, so a swap never releases a stop), and the contact events and reaction changes Watch reports.
 ///
 /// Not thread-safe: one thread at a time (the stream's reactor holds the session's own lock).
 /// The counters in `stats()` may be read from any thread. process() allocates nothing and does
