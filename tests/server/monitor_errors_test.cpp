@@ -238,7 +238,6 @@ TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
   auto s = stub();
   OpenStream stuck(*s);
   ASSERT_TRUE(stuck.open(openFor(r, "stuck")));
-  std::atomic<bool> writer_done{false};
   std::thread writer([&] {
     // Frames go on (the recording loops, time and seq keep increasing); nobody reads.
     const std::size_t n = r.frames.size();
@@ -254,7 +253,6 @@ TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
       }
       if (!stuck.send(req)) break;
     }
-    writer_done = true;
   });
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   while (server_->metricsText().find("cep_errors_total{kind=\"slow_reader\"} 1") == std::string::npos &&
@@ -263,8 +261,11 @@ TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
   }
   ASSERT_NE(server_->metricsText().find("cep_errors_total{kind=\"slow_reader\"} 1"), std::string::npos);
   expectServerStillServes();  // while the stuck stream is stuck
-  const grpc::Status status = stuck.finish();  // reads what waits, then the status
+  // Read what waits (no WritesDone: the writer may still be blocked in a write), then the status.
+  while (stuck.stream->Read(&stuck.response)) {
+  }
   writer.join();
+  const grpc::Status status = stuck.stream->Finish();
   expectStatus(status, grpc::StatusCode::RESOURCE_EXHAUSTED, "does not read its verdicts");
 }
 
