@@ -29,13 +29,17 @@ add_executable(cep-trainer
 target_link_libraries(cep-trainer PRIVATE cep::trainer cep::registry cep::core cep::io CLI11::CLI11
   nlohmann_json::nlohmann_json cep::build_flags)
 
-# The gRPC Trainer and Registry services (proto/cep/v1), used by `cep-trainer serve`.
+# The gRPC Trainer and Registry services (proto/cep/v1), used by `cep-trainer serve`:
+# TrainerServices registers them on any grpc::ServerBuilder (cep-server hosts them too);
+# TrainerServer is the stand-alone host.
 add_library(cep_trainer_service STATIC
+  src/service_messages.cpp
+  src/trainer_services.cpp
   src/trainer_service.cpp
 )
 add_library(cep::trainer_service ALIAS cep_trainer_service)
 target_include_directories(cep_trainer_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cep_trainer_service
-  PUBLIC cep::trainer cep::registry cep::proto
+  PUBLIC cep::trainer cep::registry cep::rpc cep::proto
   PRIVATE nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads cep::build_flags)
 target_link_libraries(cep-trainer PRIVATE cep::trainer_service spdlog::spdlog)

@@ -391,11 +391,18 @@ TEST_F(TrainerServiceErrors, ACancelledJobSaysWhoCancelledIt) {
     b = reg.createJob("train", "{}", "elsewhere:1");
   }
   pb::CancelJobResponse response;
+  // Without a token file the caller is its (unauthenticated) address; the actor a request
+  // claims is only a comment (the audit actor is tested with tokens in trainer_services_auth_test.cpp).
   ASSERT_TRUE(cancelWith(*c.trainer, a, "ops:alice", "wrong recordings", &response).ok());
   EXPECT_EQ(response.job().state(), pb::JOB_STATE_CANCELLED);
-  EXPECT_EQ(response.job().error(), "cancelled by ops:alice: wrong recordings");
+  const std::string& by_alice = response.job().error();
+  EXPECT_EQ(by_alice.rfind("cancelled by peer:ipv4:127.0.0.1:", 0), 0U) << by_alice;
+  const std::string comment = ": wrong recordings (request actor: ops:alice)";
+  ASSERT_GT(by_alice.size(), comment.size());
+  EXPECT_EQ(by_alice.substr(by_alice.size() - comment.size()), comment) << by_alice;
   ASSERT_TRUE(cancelWith(*c.trainer, b, "", "", &response).ok());
-  EXPECT_EQ(response.job().error().rfind("cancelled by grpc:", 0), 0U) << response.job().error();
+  EXPECT_EQ(response.job().error().rfind("cancelled by peer:", 0), 0U) << response.job().error();
+  EXPECT_EQ(response.job().error().find("request actor"), std::string::npos) << response.job().error();
   // A client's text is stored escaped and cut short, never raw.
   std::int64_t d = 0;
   {
@@ -404,7 +411,9 @@ TEST_F(TrainerServiceErrors, ACancelledJobSaysWhoCancelledIt) {
   }
   ASSERT_TRUE(cancelWith(*c.trainer, d, "ops\nbob", std::string(5000, 'x') + "\x01", &response).ok());
   const std::string error = response.job().error();
-  EXPECT_EQ(error.rfind("cancelled by ops\\nbob: xxx", 0), 0U) << error.substr(0, 80);
+  EXPECT_EQ(error.rfind("cancelled by peer:", 0), 0U) << error.substr(0, 80);
+  EXPECT_NE(error.find(": xxx"), std::string::npos) << error.substr(0, 80);
+  EXPECT_NE(error.find("(request actor: ops\\nbob)"), std::string::npos) << error;
   EXPECT_LT(error.size(), 300U);
   EXPECT_EQ(error.find('\n'), std::string::npos);
   EXPECT_NE(error.find("(5001 bytes)"), std::string::npos) << error;
@@ -538,7 +547,7 @@ TEST_F(TrainerServiceErrors, AModelBelowTheQualityFloorStaysStagedUntilForced) {
   ASSERT_TRUE(forced.ok()) << forced.error_message();
   EXPECT_EQ(response.model().status(), pb::MODEL_STATUS_ACTIVE);
   registry::Registry reg(db());
-  EXPECT_EQ(reg.auditLog().back().reason, "test; forced past hold: " + models[0].hold_reason());
+  EXPECT_EQ(reg.auditLog().back().reason, "test (request actor: ops:test); forced past hold: " + models[0].hold_reason());
 }
 
 // --- Every error path and its status code (acceptance 4) ----------------------------------------

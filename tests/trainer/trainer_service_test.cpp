@@ -385,9 +385,9 @@ TEST_F(TrainerServiceTest, CancelsQueuedAndRunningJobsAndPublishesNothing) {
   ASSERT_TRUE(watchJob(*c.trainer, slow, &messages, 30s).ok());
   ASSERT_FALSE(messages.empty());
   EXPECT_EQ(messages.back().job().state(), pb::JOB_STATE_CANCELLED) << messages.back().job().error();
-  // Who cancelled the running job, and why (the request gave no actor: the peer is named).
+  // Who cancelled the running job, and why (no token file: the caller is named by its address).
   const std::string& error = messages.back().job().error();
-  EXPECT_EQ(error.rfind("cancelled by grpc:", 0), 0U) << error;
+  EXPECT_EQ(error.rfind("cancelled by peer:", 0), 0U) << error;
   EXPECT_EQ(error.substr(error.size() - 6), ": test") << error;
   EXPECT_EQ(messages.back().job().model_version(), 0);
   EXPECT_TRUE(listModels(*c.registry).empty());

@@ -15,11 +15,18 @@ ALLOWED = {
     "analysis": {"analysis", "core"},
     "io": {"io", "core"},
     "registry": {"registry", "core"},
+    # cep::rpc, the service edge of every gRPC server: statuses, tokens, TLS; no generated code.
+    "rpc": {"rpc", "registry", "core"},
     "sim": {"sim", "io", "core"},
     # cep::trainer neither opens files nor speaks gRPC: the CLI opens files, the service speaks gRPC.
     "trainer": {"trainer", "registry", "analysis", "core"},
-    "trainer/src/trainer_service.cpp": {"trainer", "registry", "analysis", "core", "proto"},
-    "trainer/cli": {"trainer", "registry", "analysis", "io", "core"},
+    # cep::trainer_service: the trainer's gRPC services and their stand-alone host.
+    "trainer/include/cep/trainer/trainer_service.hpp": {"trainer", "registry", "analysis", "core", "rpc"},
+    "trainer/src/trainer_service.cpp": {"trainer", "registry", "analysis", "core", "rpc", "proto"},
+    "trainer/src/trainer_services.cpp": {"trainer", "registry", "analysis", "core", "rpc", "proto"},
+    "trainer/src/service_messages.hpp": {"trainer", "registry", "core", "proto"},
+    "trainer/src/service_messages.cpp": {"trainer", "registry", "core", "proto"},
+    "trainer/cli": {"trainer", "registry", "analysis", "io", "core", "rpc"},
     "client": {"client", "analysis", "io", "core"},
 }
 INCLUDE = re.compile(r'^\s*#\s*include\s*"cep/([a-z0-9_]+)/', re.M)

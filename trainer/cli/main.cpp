@@ -12,6 +12,7 @@
 
 #include "cep/core/error.hpp"
 #include "cep/io/atomic_file.hpp"
+#include "cep/rpc/auth.hpp"
 #include "cep/trainer/trainer_service.hpp"
 #include "commands.hpp"
 
@@ -293,6 +294,47 @@ std::optional<int> runAdmin(const AdminCommands& a, const std::string& registry)
   return std::nullopt;
 }
 
+/// `serve` and its options.
+struct ServeCommand {
+  CLI::App* cmd = nullptr;
+  TrainerServer::Options options;
+  std::string token_file;  ///< "" = none, "default" = the embedded default next to the registry
+};
+
+void addServe(CLI::App& app, ServeCommand& s) {
+  s.cmd = app.add_subcommand("serve", "Run the gRPC Trainer and Registry services");
+  s.cmd->add_option("--listen", s.options.listen, "Address to listen on (host:port; port 0 picks one)")
+      ->capture_default_str();
+  s.cmd->add_option("--min-grouped-recall", s.options.min_grouped_recall,
+                    "Quality gate of the models the jobs publish: below this grouped-CV mean recall a model stays "
+                    "staged, held [0, 1]")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  s.cmd->add_option("--token-file", s.token_file,
+                    "Bearer tokens the admin calls need ('NAME TOKEN' lines, mode 0600); 'default' = cep.token next "
+                    "to the registry, created with a random token if missing (default: none, admin calls open)");
+  s.cmd->add_option("--tls-cert", s.options.tls.cert, "Serve TLS with this PEM certificate (chain)");
+  s.cmd->add_option("--tls-key", s.options.tls.key, "The PEM private key of --tls-cert");
+  s.cmd->add_option("--tls-client-ca", s.options.tls.client_ca,
+                    "mTLS: require client certificates signed by this PEM CA (their CN names the caller)");
+}
+
+/// Resolves --token-file ("default": creates the file if needed and says where it is), then serves.
+int runServeCommand(ServeCommand& s, const std::string& registry) {
+  s.options.registry = registry;
+  if (s.token_file == "default") {
+    const std::filesystem::path path = cep::rpc::defaultTokenFile(registry);
+    if (cep::rpc::ensureTokenFile(path)) {
+      std::cout << "cep-trainer: created the token file " << path.string() << " with the token '"
+                << cep::rpc::kDefaultTokenName << "' (clients send 'authorization: Bearer <token>')" << std::endl;
+    }
+    s.options.auth.token_file = path;
+  } else if (!s.token_file.empty()) {
+    s.options.auth.token_file = s.token_file;
+  }
+  return runServe(s.options);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -327,15 +369,8 @@ int main(int argc, char** argv) {
   addEvaluate(app, evaluate);
   AdminCommands admin;
   addAdmin(app, admin);
-  TrainerServer::Options serve_options;
-  auto* serve = app.add_subcommand("serve", "Run the gRPC Trainer and Registry services");
-  serve->add_option("--listen", serve_options.listen, "Address to listen on (host:port; port 0 picks one)")
-      ->capture_default_str();
-  serve->add_option("--min-grouped-recall", serve_options.min_grouped_recall,
-                    "Quality gate of the models the jobs publish: below this grouped-CV mean recall a model stays "
-                    "staged, held [0, 1]")
-      ->check(CLI::Range(0.0, 1.0))
-      ->capture_default_str();
+  ServeCommand serve;
+  addServe(app, serve);
 
   CLI11_PARSE(app, argc, argv);
   // Logs go to stderr; stdout carries results (and `serve`'s "listening on" line).
@@ -349,10 +384,7 @@ int main(int argc, char** argv) {
     if (*segments) return runSegments(segments_options, std::cout);
     if (*evaluate.cmd) return runEvaluateCommand(evaluate, registry);
     if (const auto rc = runAdmin(admin, registry)) return *rc;
-    if (*serve) {
-      serve_options.registry = registry;
-      return runServe(serve_options);
-    }
+    if (*serve.cmd) return runServeCommand(serve, registry);
   } catch (const std::exception& e) {
     std::cerr << e.what() << '\n';
     return 2;

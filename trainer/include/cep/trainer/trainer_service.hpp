@@ -1,9 +1,9 @@
 #pragma once
 /// @file
-/// The trainer service (`cep-trainer serve`, issue #4 §7): the gRPC services `cep.v1.Trainer`
-/// (recording upload, training jobs and their progress) and `cep.v1.Registry` (models,
-/// activation, rollback, the active-model stream) on one listening address, backed by the
-/// SQLite registry. Training jobs run one at a time on a worker thread.
+/// The trainer service (`cep-trainer serve`): a gRPC server that hosts the trainer's services
+/// alone (TrainerServices, cep/trainer/trainer_services.hpp: `cep.v1.Trainer` and
+/// `cep.v1.Registry`) on one listening address, backed by the SQLite registry, with optional
+/// bearer tokens and TLS (docs/security.md). Training jobs run one at a time on a worker thread.
 ///
 /// Server streams (WatchJob, WatchActiveModel) poll the registry file, so they also report
 /// changes made by other processes (e.g. `cep-trainer activate` from the CLI).
@@ -14,6 +14,8 @@
 #include <string>
 
 #include "cep/registry/registry.hpp"
+#include "cep/rpc/auth.hpp"
+#include "cep/rpc/tls.hpp"
 #include "cep/trainer/training_job.hpp"
 
 namespace cep::trainer {
@@ -30,6 +32,10 @@ class TrainerServer {
     double min_grouped_recall = kDefaultMinGroupedRecall;
     /// Options of the server's registry connections (busy timeout; the fault hook is a test seam).
     registry::RegistryOptions registry_options{};
+    /// TLS files (none = plaintext); a client CA makes it mTLS, and its certificates identities.
+    rpc::TlsOptions tls{};
+    /// Tokens (none = admin calls open: keep the listen address on loopback).
+    rpc::AuthOptions auth{};
   };
 
   /// Checks the options (InvalidArgument for an empty listen address, poll_ms < 1,
@@ -40,9 +46,10 @@ class TrainerServer {
   TrainerServer(const TrainerServer&) = delete;
   TrainerServer& operator=(const TrainerServer&) = delete;
 
-  /// Opens the registry, marks the jobs a previous trainer left queued or running as
-  /// interrupted, starts the job worker and the gRPC server. Throws RegistryError when the
-  /// registry cannot be opened, Error when the address cannot be bound or start() was called before.
+  /// Reads the token file, opens the registry, marks the jobs a previous trainer left queued or
+  /// running as interrupted, starts the gRPC server and the job worker. Throws RegistryError
+  /// when the registry cannot be opened, Error when the token file or a TLS file is unusable,
+  /// the address cannot be bound or start() was called before.
   void start();
   /// The port actually bound (the chosen one for port 0); 0 before start().
   int port() const noexcept;
@@ -62,7 +69,8 @@ class TrainerServer {
   std::unique_ptr<Impl> impl_;
 };
 
-/// `cep-trainer serve`: starts a TrainerServer, logs the address (spdlog) and prints
+/// `cep-trainer serve`: starts a TrainerServer, warns (spdlog) when the address is not a
+/// loopback one and TLS or tokens are missing (rpc::warnIfExposed), logs the address and prints
 /// "cep-trainer: listening on HOST:PORT" to stdout (flushed; scripts and tests read the port
 /// from it), then serves until SIGINT or SIGTERM and shuts down gracefully. Blocks SIGINT and
 /// SIGTERM in the calling thread (call it before starting other threads). Returns the process
