@@ -104,6 +104,18 @@ target_link_libraries(cep_registry_tests PRIVATE cep::registry cep::core GTest::
 target_compile_definitions(cep_registry_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(cep_registry_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 
+# Tests of the service edge (cep::rpc): statuses, token files, the Authenticator and TLS/mTLS
+# over real gRPC on 127.0.0.1, with certificates the `openssl` command makes in the test.
+add_executable(cep_rpc_tests
+  rpc/status_test.cpp
+  rpc/auth_test.cpp
+  rpc/tls_test.cpp
+)
+target_include_directories(cep_rpc_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_rpc_tests PRIVATE cep::rpc cep::proto cep::registry cep::core GTest::gtest GTest::gtest_main
+  cep::build_flags)
+gtest_discover_tests(cep_rpc_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
 # Tests of the trainer (cep::trainer), one file per source file.
 add_executable(cep_trainer_tests
   support/test_data.cpp
@@ -124,15 +136,17 @@ gtest_discover_tests(cep_trainer_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 6
 
 # End-to-end tests of the trainer service: a real `cep-trainer serve` process on 127.0.0.1
 # with a real SQLite file, driven through the generated gRPC stubs; and every error path
-# against an in-process server (SQLite for writing behind the registry's back).
+# against an in-process server (SQLite for writing behind the registry's back); tokens, TLS and
+# mTLS (certificates made by `openssl` in the test), and the services hosted by another server.
 add_executable(cep_trainer_service_tests
   support/test_data.cpp
   trainer/trainer_service_test.cpp
   trainer/trainer_service_errors_test.cpp
+  trainer/trainer_services_auth_test.cpp
   trainer/training_spec_service_test.cpp
 )
 target_include_directories(cep_trainer_service_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::proto cep::registry cep::core
+target_link_libraries(cep_trainer_service_tests PRIVATE cep::trainer_service cep::rpc cep::proto cep::registry cep::core
   GTest::gtest GTest::gtest_main SQLite::SQLite3 cep::build_flags)
 target_compile_definitions(cep_trainer_service_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_trainer_service_tests cep-trainer)

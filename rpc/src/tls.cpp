@@ -154,7 +154,7 @@ std::optional<std::string> exposureWarning(std::string_view listen, const TlsOpt
   if (isLoopbackAddress(listen)) return std::nullopt;
   const bool open_admin = !tokens && !tls.mutual();
   if (tls.enabled() && !open_admin) return std::nullopt;
-  std::string text = "listening on " + quoteExcerpt(listen, 100) + ", which other machines can reach, ";
+  std::string text = "listening on '" + quoteExcerpt(listen, 100) + "', which other machines can reach, ";
   if (!tls.enabled() && open_admin) {
     text +=
         "without TLS and without tokens: anyone who reaches it can read the traffic and call the admin RPCs "

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -25,9 +26,11 @@
 #include "cep/core/error.hpp"
 #include "cep/core/recording_csv.hpp"
 #include "cep/registry/registry.hpp"
+#include "cep/rpc/auth.hpp"
 #include "cep/trainer/trainer_service.hpp"
 #include "cep/v1/registry.grpc.pb.h"
 #include "cep/v1/trainer.grpc.pb.h"
+#include "support/cli_run.hpp"
 #include "support/test_data.hpp"
 #include "trainer/trainer_service_support.hpp"
 
@@ -40,14 +43,15 @@ using Clock = std::chrono::steady_clock;
 
 // --- The server as a child process ------------------------------------------------------------
 
-/// `cep-trainer --registry DB serve --listen 127.0.0.1:0` in a child process; learns the port
-/// from its stdout line "cep-trainer: listening on 127.0.0.1:PORT" and keeps draining stdout.
+/// `cep-trainer --registry DB serve --listen 127.0.0.1:0 [extra...]` in a child process; learns
+/// the port from its stdout line "cep-trainer: listening on 127.0.0.1:PORT" and keeps draining stdout.
 class ServerProcess {
  public:
-  ServerProcess(const fs::path& db, const fs::path& log) : log_(log) {
+  ServerProcess(const fs::path& db, const fs::path& log, const std::vector<std::string>& extra = {}) : log_(log) {
     const std::string bin = std::string(CEP_BIN_DIR) + "/cep-trainer";
     // --registry is an option of cep-trainer itself, so it comes before the subcommand.
     std::vector<std::string> args = {bin, "--registry", db.string(), "serve", "--listen", "127.0.0.1:0"};
+    args.insert(args.end(), extra.begin(), extra.end());
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -516,6 +520,73 @@ TEST_F(TrainerServiceTest, ShutdownEndsOpenStreamsPromptly) {
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
   EXPECT_LT(seconds, 3.0);
   server->shutdown();  // idempotent
+}
+
+// --- Tokens (issue #16 §6) ----------------------------------------------------------------------
+
+/// ActivateModel with the bearer token `token` ("" = none), claiming to be "root".
+grpc::Status activateWithToken(Client& c, std::int64_t version, const std::string& token) {
+  grpc::ClientContext context;
+  setDeadline(context, 10s);
+  if (!token.empty()) rpc::addBearerToken(context, token);
+  pb::ActivateModelRequest request;
+  request.set_version(version);
+  request.set_actor("root");
+  pb::ActivateModelResponse response;
+  return c.registry->ActivateModel(&context, request, &response);
+}
+
+TEST_F(TrainerServiceTest, ServeWithTheDefaultTokenFileCreatesItOnceAndRequiresIt) {
+  {
+    registry::Registry reg(dir_ / "cep.db");
+    registry::NewModel m;
+    m.method = "tbm";
+    m.params_json = m.metrics_json = "{}";
+    m.channels = "tau1";
+    m.artifact = "a";
+    reg.publishModel(m);
+    reg.publishModel(m);
+  }
+  const fs::path token_file = dir_ / "cep.token";  // next to the registry
+  auto server = std::make_unique<ServerProcess>(dir_ / "cep.db", dir_ / "server.log",
+                                                std::vector<std::string>{"--token-file", "default"});
+  EXPECT_NE(server->logs().find("cep-trainer: created the token file " + token_file.string()), std::string::npos)
+      << server->logs();
+  struct stat st {};
+  ASSERT_EQ(::stat(token_file.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600U);
+  const std::string token = rpc::readClientToken(token_file, "operator");
+
+  Client c(server->address());
+  EXPECT_EQ(activateWithToken(c, 1, "").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(activateWithToken(c, 1, "operator-but-wrong-0000").error_code(), grpc::StatusCode::UNAUTHENTICATED);
+  ASSERT_TRUE(activateWithToken(c, 1, token).ok()) << server->logs();
+  EXPECT_EQ(registry::Registry(dir_ / "cep.db").auditLog().back().actor, "token:operator");
+
+  // A second start uses the file as it is.
+  server.reset();
+  server = std::make_unique<ServerProcess>(dir_ / "cep.db", dir_ / "server2.log",
+                                           std::vector<std::string>{"--token-file", "default"});
+  EXPECT_EQ(server->logs().find("created the token file"), std::string::npos) << server->logs();
+  EXPECT_EQ(rpc::readClientToken(token_file), token);
+  Client again(server->address());
+  ASSERT_TRUE(activateWithToken(again, 2, token).ok()) << server->logs();
+  server->stop();
+}
+
+TEST_F(TrainerServiceTest, ServeRefusesATokenFileOthersMayRead) {
+  const fs::path token_file = dir_ / "open.token";
+  std::ofstream(token_file) << "operator 0123456789abcdef0123\n";
+  ::chmod(token_file.c_str(), 0644);
+  // `timeout` ends a server that wrongly starts, so the test cannot hang.
+  const test::CliRun run =
+      test::runCli("timeout", "30 " + std::string(CEP_BIN_DIR) + "/cep-trainer --registry " + (dir_ / "cep.db").string() +
+                                  " serve --listen 127.0.0.1:0 --token-file " + token_file.string(),
+                   dir_);
+  EXPECT_EQ(run.exit_code, 1) << run.out << run.err;
+  EXPECT_NE(run.err.find(token_file.string()), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("has mode 0644"), std::string::npos) << run.err;
+  EXPECT_EQ(run.out.find("listening on"), std::string::npos) << run.out;
 }
 
 }  // namespace
