@@ -9,7 +9,7 @@ PACKAGES=(
   libeigen3-dev libsvm-dev libsqlite3-dev sqlite3 libspdlog-dev libfmt-dev
   libmujoco-dev libqhull-dev
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libcpp-httplib-dev
-  libssl-dev zlib1g-dev
+  libssl-dev zlib1g-dev openssl
   python3 python3-numpy
 )
 

@@ -32,7 +32,9 @@ constexpr std::uintmax_t kMaxTokenFileBytes = 1u << 20;
 /// [characters] longest token a client may present; longer ones are wrong without hashing them.
 constexpr std::size_t kMaxPresentedToken = 4096;
 
-std::string quoted(const fs::path& path) { return "'" + quoteExcerpt(path.string(), 200) + "'"; }
+std::string quoted(const fs::path& path) {
+  return "'" + quoteExcerpt(path.string(), 200) + "'";
+}
 
 std::string octalMode(mode_t mode) {
   char text[8];
@@ -49,7 +51,9 @@ std::array<unsigned char, 32> sha256(std::string_view text) {
   return digest;
 }
 
-bool blank(char c) { return c == ' ' || c == '\t'; }
+bool blank(char c) {
+  return c == ' ' || c == '\t';
+}
 
 /// The blank-separated fields of a line.
 std::vector<std::string_view> fieldsOf(std::string_view line) {
@@ -75,7 +79,9 @@ std::string tokenProblem(std::string_view token) {
   return {};
 }
 
-std::string errnoText(int error) { return std::generic_category().message(error); }
+std::string errnoText(int error) {
+  return std::generic_category().message(error);
+}
 
 /// `n` bytes from /dev/urandom.
 std::string randomBytes(std::size_t n) {
@@ -139,7 +145,8 @@ std::string_view presentedToken(const grpc::ServerContextBase& context) {
   if (it == metadata.end()) return {};
   const std::string_view value(it->second.data(), it->second.size());
   constexpr std::string_view kScheme = "bearer ";
-  if (value.size() <= kScheme.size()) throw UnauthenticatedError("wrong token: expected 'authorization: Bearer <token>'");
+  if (value.size() <= kScheme.size())
+    throw UnauthenticatedError("wrong token: expected 'authorization: Bearer <token>'");
   for (std::size_t i = 0; i < kScheme.size(); ++i) {
     const char c = value[i];
     if ((c >= 'A' && c <= 'Z' ? static_cast<char>(c - 'A' + 'a') : c) != kScheme[i]) {
@@ -205,7 +212,8 @@ std::vector<NamedToken> readTokenFile(const fs::path& path) {
                 quoted(path) + ")");
   }
   if (static_cast<std::uintmax_t>(st.st_size) > kMaxTokenFileBytes) {
-    throw Error("token file " + quoted(path) + ": " + std::to_string(st.st_size) + " bytes, more than the 1 MiB allowed");
+    throw Error("token file " + quoted(path) + ": " + std::to_string(st.st_size) +
+                " bytes, more than the 1 MiB allowed");
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("token file " + quoted(path) + ": cannot open it");
@@ -240,7 +248,9 @@ bool ensureTokenFile(const fs::path& path) {
   throw Error("token file " + quoted(path) + ": cannot create it: " + errnoText(error));
 }
 
-fs::path defaultTokenFile(const fs::path& registry) { return registry.parent_path() / "cep.token"; }
+fs::path defaultTokenFile(const fs::path& registry) {
+  return registry.parent_path() / "cep.token";
+}
 
 Authenticator::Authenticator(AuthOptions options) : options_(std::move(options)) {
   if (!options_.token_file) return;

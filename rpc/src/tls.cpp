@@ -25,7 +25,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string quoted(const fs::path& path) { return "'" + quoteExcerpt(path.string(), 200) + "'"; }
+std::string quoted(const fs::path& path) {
+  return "'" + quoteExcerpt(path.string(), 200) + "'";
+}
 
 /// The bytes of a PEM file; `what` names it in errors ("TLS certificate").
 std::string readPem(const fs::path& path, const std::string& what) {
@@ -53,7 +55,8 @@ std::unique_ptr<BIO, BioFree> bioOf(const std::string& pem) {
   return std::unique_ptr<BIO, BioFree>(BIO_new_mem_buf(pem.data(), static_cast<int>(pem.size())));
 }
 
-std::unique_ptr<X509, X509Free> firstCertificate(const std::string& pem, const fs::path& path, const std::string& what) {
+std::unique_ptr<X509, X509Free> firstCertificate(const std::string& pem, const fs::path& path,
+                                                 const std::string& what) {
   auto bio = bioOf(pem);
   std::unique_ptr<X509, X509Free> cert(bio ? PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr) : nullptr);
   ERR_clear_error();

@@ -76,7 +76,8 @@ struct Answer {
 
 /// Calls ListModels (stream = false: identify) or GetModel (stream = true: identifyStream) with
 /// `authorization` metadata if given ("" = none).
-inline Answer ask(const std::shared_ptr<grpc::Channel>& channel, const std::string& authorization, bool stream = false) {
+inline Answer ask(const std::shared_ptr<grpc::Channel>& channel, const std::string& authorization,
+                  bool stream = false) {
   auto stub = pb::Registry::NewStub(channel);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + 10s);

@@ -177,7 +177,8 @@ TEST_F(TlsTest, UnusableFilesAreNamed) {
   std::ofstream(junk) << "not a certificate\n";
   e = errorOf([&] { rpc::serverCredentials({.cert = junk, .key = files_->serverKey()}); });
   EXPECT_NE(e.find("'" + junk.string() + "': holds no PEM certificate"), std::string::npos) << e;
-  e = errorOf([&] { rpc::serverCredentials({.cert = files_->serverCert(), .key = files_->serverKey(), .client_ca = junk}); });
+  e = errorOf(
+      [&] { rpc::serverCredentials({.cert = files_->serverCert(), .key = files_->serverKey(), .client_ca = junk}); });
   EXPECT_NE(e.find("TLS client CA file '" + junk.string() + "'"), std::string::npos) << e;
   // Half a pair, a client CA without TLS.
   EXPECT_THROW(rpc::serverCredentials({.cert = files_->serverCert()}), InvalidArgument);

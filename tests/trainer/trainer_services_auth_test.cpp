@@ -182,8 +182,9 @@ TEST_F(TrainerServicesAuth, AdminCallsWithoutOrWithAWrongTokenAreRefusedAndChang
     SCOPED_TRACE(token.empty() ? "no token" : "wrong token");
     const std::string expected = token.empty() ? "cep: no token" : "cep: wrong token";
     pb::CancelJobResponse cancelled;
-    for (const grpc::Status& s : {activateAs(c, token, 2, "root"), rollbackAs(c, token, "root"), startTrainingAs(c, token),
-                                  cancelAs(c, token, job, "root", &cancelled), uploadAs(c, token, "intruder", csv)}) {
+    for (const grpc::Status& s :
+         {activateAs(c, token, 2, "root"), rollbackAs(c, token, "root"), startTrainingAs(c, token),
+          cancelAs(c, token, job, "root", &cancelled), uploadAs(c, token, "intruder", csv)}) {
       EXPECT_EQ(s.error_code(), StatusCode::UNAUTHENTICATED) << s.error_message();
       EXPECT_EQ(s.error_message().rfind(expected, 0), 0U) << s.error_message();
       EXPECT_EQ(s.error_message().find("not-a-token"), std::string::npos) << s.error_message();
@@ -285,7 +286,8 @@ TEST_F(TrainerServicesAuth, OverMutualTlsTheAuditActorIsTheClientCertificate) {
   seed();
   test::TlsFiles files(dir_ / "tls");
   files.makeClient("controller", "cell-controller-3");
-  const rpc::ClientTlsOptions client{.ca = files.ca(), .cert = files.cert("controller"), .key = files.key("controller")};
+  const rpc::ClientTlsOptions client{
+      .ca = files.ca(), .cert = files.cert("controller"), .key = files.key("controller")};
   Client& c = start(
       [&](trainer::TrainerServer::Options& o) {
         o.auth.token_file.reset();  // certificates only
@@ -311,8 +313,9 @@ TEST_F(TrainerServicesAuth, OverMutualTlsTheAuditActorIsTheClientCertificate) {
 TEST_F(TrainerServicesAuth, OverTlsATokenIsStillNeeded) {
   seed();
   test::TlsFiles files(dir_ / "tls");
-  Client& c = start([&](trainer::TrainerServer::Options& o) { o.tls = {.cert = files.serverCert(), .key = files.serverKey()}; },
-                    rpc::channelCredentials({.ca = files.ca()}));
+  Client& c =
+      start([&](trainer::TrainerServer::Options& o) { o.tls = {.cert = files.serverCert(), .key = files.serverKey()}; },
+            rpc::channelCredentials({.ca = files.ca()}));
   EXPECT_EQ(activateAs(c, "", 2, "root").error_code(), StatusCode::UNAUTHENTICATED);
   const grpc::Status activated = activateAs(c, kOperatorToken, 2, "root");
   ASSERT_TRUE(activated.ok()) << activated.error_message();

@@ -62,7 +62,9 @@ T found(std::optional<T> value, const std::string& what) {
 constexpr std::size_t kMaxAuditText = 200;
 
 /// A client's free text as the registry stores it: control bytes escaped, cut at kMaxAuditText.
-std::string auditText(const std::string& text) { return quoteExcerpt(text, kMaxAuditText); }
+std::string auditText(const std::string& text) {
+  return quoteExcerpt(text, kMaxAuditText);
+}
 
 /// The reason an admin call records: the request's reason, and the actor the request claims
 /// (never the audit actor: that is the authenticated identity) as a comment after it.

@@ -21,9 +21,10 @@ class Authenticator;
 
 /// A server's TLS files (PEM). All empty = no TLS (plaintext).
 struct TlsOptions {
-  std::filesystem::path cert{};       ///< the server's certificate chain; set = TLS
-  std::filesystem::path key{};        ///< the private key of `cert`
-  std::filesystem::path client_ca{};  ///< CA certificates of the clients; set = mTLS (every client needs a certificate it signed)
+  std::filesystem::path cert{};  ///< the server's certificate chain; set = TLS
+  std::filesystem::path key{};   ///< the private key of `cert`
+  std::filesystem::path
+      client_ca{};  ///< CA certificates of the clients; set = mTLS (every client needs a certificate it signed)
   /// TLS is on (`cert` given).
   bool enabled() const noexcept { return !cert.empty(); }
   /// Client certificates are required and verified (`client_ca` given).
