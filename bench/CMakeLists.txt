@@ -11,3 +11,4 @@ add_executable(cep_bench
 )
 target_include_directories(cep_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(cep_bench PRIVATE cep::core benchmark::benchmark LibSvm::svm cep::build_flags)
+add_subdirectory(load)
