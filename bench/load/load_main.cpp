@@ -31,10 +31,12 @@ using cep::load::LoadResult;
 using nlohmann::json;
 
 constexpr const char* kThreadsHelp =
-    "Threads: two per robot (a sender sleeping until each batch is due, a receiver stamping each\n"
-    "verdict's arrival; synchronous gRPC, so a stream the server delays blocks only its own two)\n"
-    "plus the main thread: 2 K + 1 (gRPC adds a few of its own). Each robot has its own TCP\n"
-    "connection. --cpus pins the whole process, gRPC's threads included.";
+    "Threads: 3 whatever K: a pacer that sleeps until each batch is due and starts its write, a\n"
+    "completion thread that takes every stream's completions from one gRPC completion queue\n"
+    "(stamping each verdict's arrival, starting the next read or write), and the main thread\n"
+    "(progress, deadlines); gRPC adds a few of its own. Asynchronous calls, so a stream the\n"
+    "server delays never blocks another. Each robot has its own TCP connection. --cpus pins the\n"
+    "whole process, gRPC's threads included.";
 
 struct CliOptions {
   LoadOptions load;
@@ -140,7 +142,7 @@ json reportJson(const CliOptions& cli, const std::vector<int>& cpus, LoadResult&
   const std::uint64_t without_verdict = sent > verdicts ? sent - verdicts : 0;
   json j = {{"server", o.server}, {"robots", o.robots}, {"rate_hz", o.rate_hz},
             {"stream_rate_hz", o.stream_rate_hz > 0.0 ? o.stream_rate_hz : o.rate_hz},
-            {"seconds", o.seconds}, {"batch", o.batch}, {"task", o.task}, {"recordings", cli.recordings},
+            {"seconds", o.seconds}, {"batch", o.batch}, {"phase_groups", std::min(o.phase_groups, o.robots)}, {"task", o.task}, {"recordings", cli.recordings},
             {"frames_sent", sent}, {"verdicts", verdicts}, {"dropped", without_verdict + server_dropped},
             {"frames_without_verdict", without_verdict}, {"server_dropped_before", server_dropped},
             {"late_frames", late}, {"errors", verdict_errors + sequence_errors + stream_errors},
@@ -173,6 +175,9 @@ void addOptions(CLI::App& app, CliOptions& c) {
   app.add_option("--recordings", c.recordings, "Folder of recording CSVs (SPEC §3) to replay, looping")
       ->check(CLI::ExistingDirectory)->capture_default_str();
   app.add_option("--batch", o.batch, "B: frames per FrameBatch message")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--phase-groups", o.phase_groups,
+                 "G: the robots send at G instants spread over each frame period (robot r at (r mod G) / (G R))")
+      ->check(CLI::Range(1, 256))->capture_default_str();
   app.add_option("--task", o.task, "Task name sent in open ('' = none)");
   app.add_option("--token-file", c.token_file, "File holding a bearer token for the server")->check(CLI::ExistingFile);
   app.add_option("--server-pid", o.server_pid, "PID of the server: its CPU time over the run goes to the JSON");

@@ -4,10 +4,14 @@
 /// connection, replaying recordings at a fixed rate against an absolute schedule, measuring
 /// frame → verdict latency at the client.
 ///
-/// Threads: two per robot (a sender that sleeps until each batch is due and writes it, and a
-/// receiver that reads the verdicts and stamps their arrival) plus the calling thread, which
-/// opens the streams, prints progress and enforces the deadlines. The synchronous gRPC API per
-/// stream keeps robots independent: a stream the server delays blocks only its own two threads.
+/// Threads: three, whatever K. The robots' calls use gRPC's asynchronous API on one completion
+/// queue: a pacer thread sleeps until each batch is due and starts its write; a completion
+/// thread drains the queue (writes done, verdicts arrived: it stamps their arrival) and starts
+/// the next read or the next write; the calling thread opens the streams, prints progress and
+/// enforces the deadlines. One thread per stream would cost a context switch per frame per
+/// thread, which on a 2-core machine is most of a core at K = 8; with one completion thread the
+/// work of many streams shares each wake-up. A stream the server delays never blocks the others:
+/// no call waits for another (each has at most one write and one read outstanding).
 
 #include <cstddef>
 #include <cstdint>
@@ -36,6 +40,7 @@ struct LoadOptions {
   double stream_rate_hz = 0.0;    ///< [Hz] sample rate declared in `open` and used for t; 0 = rate_hz
   double seconds = 10.0;          ///< [s] sending time; frames due before it are sent
   std::size_t batch = 1;          ///< frames per FrameBatch
+  std::size_t phase_groups = 8;   ///< the robots' distinct send instants per frame period (PacingSchedule)
   std::string task;               ///< OpenStream.task
   std::string token;              ///< bearer token sent as `authorization` metadata; empty = none
   double open_timeout_s = 10.0;   ///< [s] to connect and get `opened` on every stream
@@ -66,7 +71,7 @@ struct LoadResult {
   double wall_s = 0.0;                    ///< [s] first due send to the end of the drain
   double client_cpu_s = 0.0;              ///< [s] this process's user + system CPU over the run
   std::optional<double> server_cpu_s;     ///< [s] the server's, with LoadOptions::server_pid
-  std::size_t client_threads = 0;         ///< threads the load generator starts (2 K + 1)
+  std::size_t client_threads = 0;         ///< threads the load generator runs (3: main, pacer, completions)
   std::size_t process_threads_max = 0;    ///< most threads of this process seen (gRPC's own included)
   bool cancelled_at_deadline = false;     ///< some stream was still open at the drain deadline
 };

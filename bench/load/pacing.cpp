@@ -8,12 +8,14 @@
 
 namespace cep::load {
 
-PacingSchedule::PacingSchedule(double rate_hz, std::size_t batch, std::size_t robots, double seconds)
-    : rate_hz_(rate_hz), batch_(batch), robots_(robots), frames_(0) {
+PacingSchedule::PacingSchedule(double rate_hz, std::size_t batch, std::size_t robots, double seconds,
+                               std::size_t phase_groups)
+    : rate_hz_(rate_hz), batch_(batch), robots_(robots), groups_(std::min(robots, phase_groups)), frames_(0) {
   std::ostringstream why;
   if (!(std::isfinite(rate_hz) && rate_hz > 0.0)) why << "rate " << rate_hz << " Hz is not positive";
   else if (batch == 0) why << "batch size 0";
   else if (robots == 0) why << "robot count 0";
+  else if (phase_groups == 0) why << "phase group count 0";
   else if (!(std::isfinite(seconds) && seconds > 0.0)) why << "duration " << seconds << " s is not positive";
   if (!why.str().empty()) throw InvalidArgument("load schedule: " + why.str());
   // Frames i with i / rate < seconds; a product within rounding of an integer n holds n frames.
@@ -26,7 +28,7 @@ PacingSchedule::PacingSchedule(double rate_hz, std::size_t batch, std::size_t ro
 
 std::chrono::nanoseconds PacingSchedule::phase(std::size_t robot) const noexcept {
   return std::chrono::nanoseconds(
-      std::llround(static_cast<double>(robot) * 1e9 / (static_cast<double>(robots_) * rate_hz_)));
+      std::llround(static_cast<double>(robot % groups_) * 1e9 / (static_cast<double>(groups_) * rate_hz_)));
 }
 
 std::chrono::nanoseconds PacingSchedule::frameDue(std::size_t robot, std::uint64_t frame) const noexcept {

@@ -48,7 +48,7 @@ class CepLoadTest(unittest.TestCase):
         self.assertEqual(report["errors"], 0)
         self.assertEqual((report["robots"], report["rate_hz"], report["seconds"], report["batch"]), (2, 200, 2, 1))
         self.assertTrue(0 < report["p50_us"] <= report["p99_us"] <= report["p999_us"] <= report["max_us"], report)
-        self.assertEqual(report["client_threads"], 2 * 2 + 1)
+        self.assertEqual(report["client_threads"], 3)
         self.assertIsNone(report["pinned_cpus"])
         self.assertIsNotNone(report["server_cpu_s"])
         self.assertGreaterEqual(report["server_cpu_s"], 0.0)
@@ -87,7 +87,7 @@ class CepLoadTest(unittest.TestCase):
     def test_help_says_how_many_threads(self):
         r = run_load("--help")
         self.assertEqual(r.returncode, 0)
-        self.assertIn("2 K + 1", r.stdout)
+        self.assertIn("Threads: 3 whatever K", r.stdout)
 
 
 if __name__ == "__main__":

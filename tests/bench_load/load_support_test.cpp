@@ -29,6 +29,18 @@ TEST(PacingSchedule, FrameDueIsPhasePlusIndexOverRate) {
   EXPECT_EQ(s.frameDue(3, 1999), nanoseconds(1'999'000'000 + 750'000));
 }
 
+TEST(PacingSchedule, ManyRobotsShareAtMostEightInstantsPerPeriod) {
+  const PacingSchedule s(1000.0, 1, 32, 1.0);
+  EXPECT_EQ(s.phase(7), nanoseconds(875'000));
+  EXPECT_EQ(s.phase(8), s.phase(0));
+  EXPECT_EQ(s.phase(31), s.phase(7));
+  EXPECT_EQ(s.frameDue(9, 2), nanoseconds(2'125'000));
+  const PacingSchedule aligned(1000.0, 1, 32, 1.0, 1);
+  EXPECT_EQ(aligned.phase(31), nanoseconds(0));
+  const PacingSchedule two(1000.0, 1, 32, 1.0, 2);
+  EXPECT_EQ(two.phase(3), nanoseconds(500'000));
+}
+
 TEST(PacingSchedule, DoesNotDriftOverALongRun) {
   // 1/3 ms is not representable; adding periods would drift, computing from the index does not.
   const PacingSchedule s(3000.0, 1, 1, 3600.0);
@@ -64,6 +76,7 @@ TEST(PacingSchedule, RejectsBadParameters) {
   EXPECT_THROW(PacingSchedule(1000.0, 0, 1, 1.0), InvalidArgument);
   EXPECT_THROW(PacingSchedule(1000.0, 1, 0, 1.0), InvalidArgument);
   EXPECT_THROW(PacingSchedule(1000.0, 1, 1, 0.0), InvalidArgument);
+  EXPECT_THROW(PacingSchedule(1000.0, 1, 1, 1.0, 0), InvalidArgument);
 }
 
 /// The nearest-rank percentile from a fully sorted copy, with the rank in integers:
