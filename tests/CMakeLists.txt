@@ -204,22 +204,23 @@ add_dependencies(cep_server_tests cep-trainer cep-server)
 gtest_discover_tests(cep_server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # The load generator of the classifier server (bench/load): unit tests of its schedule,
-# percentiles and replay layout; cep-load against cep-echo-server on 127.0.0.1 (a real gRPC
-# server the test starts and stops); and the Python client (client/python/cep_stream.py, run
-# with Debian's /usr/bin/python3, which has python3-grpcio) against the same echo server.
+# percentiles and replay layout; cep-load against cep-echo-server and against cep-server (with a
+# model cep-trainer trains on data/samples), real servers on 127.0.0.1 that the tests start and
+# stop; and the Python client (client/python/cep_stream.py, run with Debian's /usr/bin/python3,
+# which has python3-grpcio, on the stubs of build/python) against the same two servers.
 if(CEP_BUILD_BENCH)
   add_executable(cep_bench_load_tests bench_load/load_support_test.cpp)
   target_link_libraries(cep_bench_load_tests PRIVATE cep_load_support cep::core GTest::gtest GTest::gtest_main cep::build_flags)
   gtest_discover_tests(cep_bench_load_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
-  add_test(NAME BenchLoad.CepLoadAgainstEcho
+  # The driver tests run these programs; building the unit tests builds them.
+  add_dependencies(cep_bench_load_tests cep-load cep-echo-server cep-server cep-trainer cep_python_stubs)
+  add_test(NAME BenchLoad.CepLoad
     COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/bench_load/cep_load_test.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY})
-  set_tests_properties(BenchLoad.CepLoadAgainstEcho PROPERTIES TIMEOUT 300 LABELS bench_load)
-  add_dependencies(cep_bench_load_tests cep-load cep-echo-server)
+  set_tests_properties(BenchLoad.CepLoad PROPERTIES TIMEOUT 300 LABELS bench_load)
 
   find_program(CEP_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-  add_test(NAME PythonClient.StreamAgainstEcho
+  add_test(NAME PythonClient.CepStream
     COMMAND ${CEP_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/cep_stream_test.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
             ${CMAKE_BINARY_DIR}/python)
-  set_tests_properties(PythonClient.StreamAgainstEcho PROPERTIES TIMEOUT 300 LABELS python)
-  add_dependencies(cep_bench_load_tests cep_python_stubs)
+  set_tests_properties(PythonClient.CepStream PROPERTIES TIMEOUT 300 LABELS python)
 endif()

@@ -3,12 +3,13 @@
 
 Usage:
     cep_stream.py --server HOST:PORT RECORDING.csv [--task NAME] [--batch B] [--token-file F]
-                  [--rate-hz R] [--realtime] [--stubs DIR] [--timeout S]
+                  [--rate-hz R] [--realtime] [--window W] [--stubs DIR] [--timeout S]
 
 Reads the recording CSV (SPEC §3: `# key: value` metadata lines, a header row, one row per
 sample), opens one cep.v1.Monitor/Stream with the recording's signal columns (px py pz,
 qw qx qy qz, tau1..tau7, fx..mz, q1..q7, whichever the file has; `t`, `label`, `event` and
-`contact_force` are not sent), sends the frames in batches of B and prints one line per verdict:
+`contact_force` are not sent), sends the frames in batches of B (at most W batches ahead of
+their verdicts) and prints one line per verdict:
 
     SEQ<TAB>T<TAB>LABEL<TAB>REACTION<TAB>MODEL_VERSION[<TAB>error: TEXT]
 
@@ -27,6 +28,7 @@ import collections
 import os
 import pathlib
 import sys
+import threading
 import time
 
 SIGNAL_COLUMNS = (["px", "py", "pz", "qw", "qx", "qy", "qz"] + [f"tau{j}" for j in range(1, 8)] +
@@ -101,13 +103,31 @@ def sample_rate(metadata, rows, path):
     return 1.0 / steps[len(steps) // 2]
 
 
-def requests(pb, args, columns, rows, rate_hz):
+class Window:
+    """At most `size` frame batches without their verdicts: the server buffers only a bounded
+    number of responses for a client and ends the stream of one that falls behind."""
+
+    def __init__(self, size):
+        self.slots = threading.Semaphore(size)
+        self.over = threading.Event()
+
+    def acquire(self):
+        """Waits for a free slot; False once the stream is over."""
+        while not self.over.is_set():
+            if self.slots.acquire(timeout=0.1):
+                return True
+        return False
+
+
+def requests(pb, args, columns, rows, rate_hz, window):
     """The stream's requests: open, the frames in batches (paced with --realtime), close."""
     open_request = pb.OpenStream(robot_id=args.robot_id, task=args.task, sample_rate_hz=rate_hz)
     open_request.channels.columns.extend(columns)
     yield pb.StreamRequest(open=open_request)
     start = time.monotonic()
     for first in range(0, len(rows), args.batch):
+        if not window.acquire():
+            return
         batch = pb.FrameBatch()
         for seq, (t, values) in enumerate(rows[first:first + args.batch], start=first + 1):
             batch.frames.add(seq=seq, t=t, values=values)
@@ -135,9 +155,10 @@ def stream(args):
         call_metadata.append(("authorization", "Bearer " + token))
     counts = collections.Counter()
     labels, reactions, versions = collections.Counter(), collections.Counter(), collections.Counter()
+    window = Window(args.window)
     with grpc.insecure_channel(args.server) as channel:
         responses = pb_grpc.MonitorStub(channel).Stream(
-            requests(pb, args, columns, rows, rate_hz), metadata=call_metadata, timeout=args.timeout)
+            requests(pb, args, columns, rows, rate_hz, window), metadata=call_metadata, timeout=args.timeout)
         try:
             for response in responses:
                 kind = response.WhichOneof("kind")
@@ -147,6 +168,7 @@ def stream(args):
                           f"({enum_word(common_pb2.DetectionMethod, o.method, 'DETECTION_METHOD_')}), "
                           f"window {o.window_length} samples, {len(columns)} columns")
                 elif kind == "verdicts":
+                    window.slots.release()
                     for v in response.verdicts.verdicts:
                         label = enum_word(common_pb2.ContactClass, v.label, "CONTACT_CLASS_")
                         reaction = enum_word(pb.ReactionKind, v.reaction.kind, "REACTION_KIND_")
@@ -164,6 +186,8 @@ def stream(args):
         except grpc.RpcError as e:
             print(f"{PROG}: server {args.server}: {e.code().name}: {e.details()}", file=sys.stderr)
             return 1
+        finally:
+            window.over.set()
     words = lambda c: ", ".join(f"{k}={n}" for k, n in sorted(c.items())) or "none"  # noqa: E731
     print(f"# summary: frames {len(rows)}, verdicts {counts['verdicts']}, rejected {counts['rejected']}, "
           f"dropped {counts['dropped']}; labels {words(labels)}; reactions {words(reactions)}; "
@@ -185,11 +209,16 @@ def main(argv=None):
     parser.add_argument("--rate-hz", type=float, default=0.0,
                         help="sample rate declared in open [Hz] (default: the recording's)")
     parser.add_argument("--realtime", action="store_true", help="pace the frames at the sample rate")
+    parser.add_argument("--window", type=int, default=8,
+                        help="frame batches sent ahead of their verdicts (default 8; the server ends the stream "
+                             "of a client that leaves too many responses unread)")
     parser.add_argument("--stubs", help="folder of the generated cep/v1 stubs (default build/python)")
     parser.add_argument("--timeout", type=float, default=120.0, help="deadline of the whole stream [s] (default 120)")
     args = parser.parse_args(argv)
     if args.batch < 1:
         parser.error(f"--batch {args.batch}: must be at least 1")
+    if args.window < 1:
+        parser.error(f"--window {args.window}: must be at least 1")
     try:
         return stream(args)
     except InputError as e:
