@@ -84,7 +84,8 @@ class RobotStream {
   /// Starts the call; the open handshake continues on the completion thread.
   void startOpening() {
     call_ = stub_->PrepareAsyncStream(&context_, &cq_);
-    call_->StartCall(&tags_[static_cast<int>(Op::kStart)]);
+    started();
+    call_->StartCall(tag(Op::kStart));
   }
   bool opened() const { return state_.load(std::memory_order_acquire) == kOpened; }
   bool finished() const { return state_.load(std::memory_order_acquire) == kFinished; }
@@ -103,6 +104,9 @@ class RobotStream {
 
   /// The completion thread: operation `op` completed with `ok`.
   void onEvent(Op op, bool ok) {
+    // Pairs with started(): what the thread that started the operation wrote is visible here.
+    // (gRPC's queue orders it too, but in code ThreadSanitizer cannot see.)
+    ops_started_.load(std::memory_order_acquire);
     switch (op) {
       case Op::kStart: ok ? call_->Write(open_request_, tag(Op::kOpenWrite)) : finish(); break;
       case Op::kOpenWrite: ok ? call_->Read(&response_, tag(Op::kOpenRead)) : finish(); break;
@@ -127,6 +131,9 @@ class RobotStream {
   static constexpr int kOpening = 0, kOpened = 1, kFinished = 2;
 
   void* tag(Op op) { return &tags_[static_cast<int>(op)]; }
+
+  /// Before every operation is started: publishes this thread's writes to the completion thread.
+  void started() { ops_started_.fetch_add(1, std::memory_order_release); }
 
   void prepareRequests() {
     pb::OpenStream* open = open_request_.mutable_open();
@@ -199,9 +206,11 @@ class RobotStream {
         if (sent < due_.load(std::memory_order_acquire)) return writeBatch(sent);
       } else if (!close_written_) {
         close_written_ = true;
+        started();
         return call_->Write(close_request_, tag(Op::kWrite));
       } else {
         writes_done_ = true;
+        started();
         return call_->WritesDone(tag(Op::kWritesDone));
       }
       busy_.store(false, std::memory_order_release);
@@ -219,6 +228,7 @@ class RobotStream {
     send_ns_[j].store(nanosSinceEpoch(now), std::memory_order_release);
     batches_sent_ = j + 1;
     frames_sent_.fetch_add(schedule_.batchSize(j), std::memory_order_relaxed);
+    started();
     call_->Write(request_, tag(Op::kWrite));
   }
 
@@ -247,7 +257,10 @@ class RobotStream {
     if (votes_.fetch_add(1, std::memory_order_acq_rel) == 1) finish();
   }
 
-  void finish() { call_->Finish(&status_, tag(Op::kFinish)); }
+  void finish() {
+    started();
+    call_->Finish(&status_, tag(Op::kFinish));
+  }
 
   void onFinished() {
     result_.status_ok = status_.ok();
@@ -284,6 +297,7 @@ class RobotStream {
   std::atomic<bool> busy_{true};            // the write token; the open handshake holds it first
   std::atomic<bool> reads_ended_{false};
   std::atomic<int> votes_{0};
+  std::atomic<std::uint64_t> ops_started_{0};
   std::atomic<int> state_{kOpening};
   std::atomic<std::uint64_t> frames_sent_{0};
   std::atomic<std::uint64_t> verdicts_{0};
