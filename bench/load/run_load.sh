@@ -77,7 +77,7 @@ start() {
   PIDS+=("$PID")
   ADDRESS=""
   for _ in $(seq 200); do
-    ADDRESS=$(grep -oE 'listening on [0-9A-Za-z.:\[\]-]+:[0-9]+' "$OUT/$name.out" "$OUT/$name.log" 2>/dev/null |
+    ADDRESS=$(grep -oE 'listening on [^ ]+:[0-9]+' "$OUT/$name.out" "$OUT/$name.log" 2>/dev/null |
               head -n 1 | sed 's/.*listening on //') || true
     [ -n "$ADDRESS" ] && return 0
     kill -0 "$PID" 2>/dev/null || break
