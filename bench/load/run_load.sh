@@ -101,7 +101,7 @@ fi
 {
   echo "date: $(date -u '+%Y-%m-%d %H:%M UTC')"
   echo "machine: $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')"
-  echo "command: bench/load/run_load.sh $BUILD --seconds $SECONDS_PER_RUN --rate-hz $RATE --robots \"$ROBOTS\" --rounds $ROUNDS --batch $BATCH${REGISTRY:+ --registry $REGISTRY} ${LOAD_ARGS:+--load-args \"$LOAD_ARGS\"}"
+  echo "command: bench/load/run_load.sh $BUILD --seconds $SECONDS_PER_RUN --rate-hz $RATE --robots \"$ROBOTS\" --rounds $ROUNDS --batch $BATCH${REGISTRY:+ --registry $REGISTRY --server-args \"$SERVER_ARGS\"} ${LOAD_ARGS:+--load-args \"$LOAD_ARGS\"}"
   echo "pinning: servers on CPU $SERVER_CPU, cep-load on CPU $LOAD_CPU (taskset)"
 } >"$OUT/run.txt"
 
