@@ -11,6 +11,8 @@ PACKAGES=(
   nlohmann-json3-dev libcli11-dev libgtest-dev libgmock-dev libbenchmark-dev libcpp-httplib-dev
   libssl-dev zlib1g-dev
   python3 python3-numpy
+  # client/python/cep_stream.py and its test (Debian's /usr/bin/python3 with gRPC)
+  python3-grpcio python3-protobuf
 )
 
 missing=()
