@@ -3,6 +3,7 @@
 #include <grpcpp/grpcpp.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
