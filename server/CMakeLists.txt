@@ -16,7 +16,7 @@ add_library(cep_server STATIC
 add_library(cep::server ALIAS cep_server)
 target_include_directories(cep_server PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(cep_server
-  PUBLIC cep::core cep::registry
+  PUBLIC cep::core cep::registry cep::rpc cep::trainer_service
   PRIVATE cep::proto gRPC::grpc++ gRPC::grpc++_reflection ${CEP_HTTPLIB_LIBRARY} spdlog::spdlog Threads::Threads cep::build_flags)
 
 add_executable(cep-server cli/main.cpp)

@@ -17,7 +17,9 @@
 #include <thread>
 
 #include "cep/core/error.hpp"
+#include "cep/rpc/status.hpp"
 #include "cep/server/model_store.hpp"
+#include "cep/trainer/trainer_services.hpp"
 #include "monitor_service.hpp"
 
 namespace cep::server {
@@ -44,13 +46,20 @@ std::pair<std::string, int> splitHostPort(const std::string& address, const char
 
 }  // namespace
 
+/// The options with mTLS client certificates accepted as identities when TLS verifies them.
+rpc::AuthOptions authOptions(const ClassifierServer::Options& o) {
+  rpc::AuthOptions auth = o.auth;
+  auth.client_certificates = o.tls.mutual();
+  return auth;
+}
+
 struct ClassifierServer::Impl {
   explicit Impl(Options o)
-      : options(std::move(o)),
+      : options(std::move(o)), auth(std::make_shared<const rpc::Authenticator>(authOptions(options))),
         store({options.registry, options.poll_ms, options.registry_options}, [this](const ModelStoreEvent& e) { onStoreEvent(e); }),
         monitor({options.max_sessions, options.max_batch_frames, options.max_queued_responses, options.max_watch_queue,
                  options.policy},
-                store) {}
+                store, auth) {}
 
   void onStoreEvent(const ModelStoreEvent& e) {
     switch (e.kind) {
@@ -98,8 +107,10 @@ struct ClassifierServer::Impl {
   }
 
   Options options;
+  std::shared_ptr<const rpc::Authenticator> auth;
   ModelStore store;
   MonitorService monitor;
+  std::unique_ptr<trainer::TrainerServices> trainer_services;
   std::unique_ptr<grpc::Server> server;
   int port = 0;
   std::atomic<std::int64_t> active_version{0};
@@ -151,20 +162,33 @@ void ClassifierServer::start() {
     throw Error(why);
   };
   d.store.start();
+  trainer::TrainerServices::Options services;
+  services.registry = d.options.registry;
+  services.enable_trainer = d.options.trainer;
+  services.max_upload_bytes = d.options.max_upload_bytes;
+  services.poll_ms = d.options.poll_ms;
+  services.min_grouped_recall = d.options.min_grouped_recall;
+  services.registry_options = d.options.registry_options;
+  services.authenticator = d.auth;
+  d.trainer_services = std::make_unique<trainer::TrainerServices>(services);
+  rpc::warnIfExposed(d.options.listen, d.options.tls, *d.auth);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.SetMaxReceiveMessageSize(static_cast<int>(d.options.max_message_bytes));
-  builder.AddListeningPort(d.options.listen, grpc::InsecureServerCredentials(), &d.port);
+  builder.AddListeningPort(d.options.listen, rpc::serverCredentials(d.options.tls), &d.port);
   builder.RegisterService(&d.monitor);
+  d.trainer_services->registerWith(builder);
   d.server = builder.BuildAndStart();
   if (!d.server || d.port == 0) {
     d.server.reset();
+    d.trainer_services.reset();
     d.store.stop();
     fail("server: cannot listen on '" + d.options.listen + "' (address in use or not a valid host:port)");
   }
+  d.trainer_services->start();
   {
     const std::lock_guard lock(d.health_mu);
     d.server->GetHealthCheckService()->SetServingStatus(kMonitorService, d.monitor_serving);
@@ -182,7 +206,9 @@ void ClassifierServer::start() {
     });
     d.http_port = port == 0 ? d.http.bind_to_any_port(host) : (d.http.bind_to_port(host, port) ? port : -1);
     if (d.http_port <= 0) {
+      d.trainer_services->beginShutdown();
       d.server->Shutdown();
+      d.trainer_services->finishShutdown();
       d.server->Wait();
       d.store.stop();
       fail("server: cannot listen for HTTP on '" + d.options.http + "' (address in use or not a valid host:port)");
@@ -217,8 +243,10 @@ void ClassifierServer::shutdown() {
     d.stopping = true;
     d.server->GetHealthCheckService()->SetServingStatus(false);
   }
+  d.trainer_services->beginShutdown();
   d.monitor.shutdown("the server is shutting down");
   d.server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(d.options.shutdown_grace_ms));
+  d.trainer_services->finishShutdown();
   d.server->Wait();
   if (d.http_thread.joinable()) {
     d.http.stop();
@@ -253,7 +281,8 @@ int runServer(const ClassifierServer::Options& options) {
   try {
     ClassifierServer server(options);
     server.start();
-    spdlog::info("cep-server: serving cep.v1.Monitor on {} (registry {})", server.address(), options.registry.string());
+    spdlog::info("cep-server: serving cep.v1.Monitor and cep.v1.Registry{} on {} (registry {})",
+                 options.trainer ? " and cep.v1.Trainer" : "", server.address(), options.registry.string());
     std::cout << "cep-server: listening on " << server.address() << std::endl;
     if (!server.httpAddress().empty()) {
       std::cout << "cep-server: metrics on http://" << server.httpAddress() << "/metrics" << std::endl;

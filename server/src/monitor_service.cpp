@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "cep/rpc/status.hpp"
 #include "stream_reactor.hpp"
 
 namespace cep::server {
@@ -17,8 +18,8 @@ struct MonitorService::Totals {
   std::uint64_t sessions = 0;
 };
 
-MonitorService::MonitorService(MonitorOptions options, ModelStore& store)
-    : options_(std::move(options)), store_(store), closed_(std::make_unique<Totals>()) {
+MonitorService::MonitorService(MonitorOptions options, ModelStore& store, std::shared_ptr<const rpc::Authenticator> auth)
+    : options_(std::move(options)), store_(store), auth_(std::move(auth)), closed_(std::make_unique<Totals>()) {
   options_.policy.validate();
 }
 
@@ -29,10 +30,18 @@ grpc::ServerBidiReactor<pb::StreamRequest, pb::StreamResponse>* MonitorService::
   return new StreamReactor(*this, context);
 }
 
-grpc::ServerWriteReactor<pb::WatchEvent>* MonitorService::Watch(grpc::CallbackServerContext*,
+grpc::ServerWriteReactor<pb::WatchEvent>* MonitorService::Watch(grpc::CallbackServerContext* context,
                                                                 const pb::WatchRequest* request) {
   auto* watcher = new WatchReactor(hub_, *request, options_.max_watch_queue);
-  if (stopping()) {
+  std::string refused;
+  try {
+    auth_->identifyStream(*context);
+  } catch (const rpc::UnauthenticatedError& e) {
+    refused = e.what();
+  }
+  if (!refused.empty()) {
+    watcher->end(grpc::Status(grpc::StatusCode::UNAUTHENTICATED, refused));
+  } else if (stopping()) {
     watcher->end(grpc::Status(grpc::StatusCode::UNAVAILABLE, "cep: the server is shutting down"));
   } else {
     hub_.add(watcher);
@@ -43,6 +52,13 @@ grpc::ServerWriteReactor<pb::WatchEvent>* MonitorService::Watch(grpc::CallbackSe
 grpc::ServerUnaryReactor* MonitorService::ListSessions(grpc::CallbackServerContext* context,
                                                        const pb::ListSessionsRequest*,
                                                        pb::ListSessionsResponse* response) {
+  auto* reactor = context->DefaultReactor();
+  try {
+    auth_->identifyStream(*context);
+  } catch (const rpc::UnauthenticatedError& e) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::UNAUTHENTICATED, e.what()));
+    return reactor;
+  }
   std::vector<StreamReactor*> streams;
   {
     const std::lock_guard lock(streams_mu_);
@@ -59,7 +75,6 @@ grpc::ServerUnaryReactor* MonitorService::ListSessions(grpc::CallbackServerConte
     s->describe(response->add_sessions());
     s->unref();
   }
-  auto* reactor = context->DefaultReactor();
   reactor->Finish(grpc::Status::OK);
   return reactor;
 }

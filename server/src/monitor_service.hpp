@@ -17,6 +17,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include "cep/core/reaction_policy.hpp"
+#include "cep/rpc/auth.hpp"
 #include "cep/server/model_store.hpp"
 #include "cep/v1/monitor.grpc.pb.h"
 #include "watch_hub.hpp"
@@ -49,7 +50,8 @@ struct MonitorCounters {
 
 class MonitorService final : public ::cep::v1::Monitor::CallbackService {
  public:
-  MonitorService(MonitorOptions options, ModelStore& store);
+  /// `auth` identifies the callers of Stream, Watch and ListSessions (Authenticator::identifyStream).
+  MonitorService(MonitorOptions options, ModelStore& store, std::shared_ptr<const rpc::Authenticator> auth);
   ~MonitorService() override;
 
   grpc::ServerBidiReactor<::cep::v1::StreamRequest, ::cep::v1::StreamResponse>* Stream(
@@ -71,6 +73,7 @@ class MonitorService final : public ::cep::v1::Monitor::CallbackService {
   // For the reactors.
   const MonitorOptions& options() const noexcept { return options_; }
   ModelStore& store() noexcept { return store_; }
+  const rpc::Authenticator& auth() const noexcept { return *auth_; }
   WatchHub& hub() noexcept { return hub_; }
   MonitorCounters& counters() noexcept { return counters_; }
   bool stopping() const noexcept { return stopping_.load(std::memory_order_acquire); }
@@ -85,6 +88,7 @@ class MonitorService final : public ::cep::v1::Monitor::CallbackService {
  private:
   MonitorOptions options_;
   ModelStore& store_;
+  std::shared_ptr<const rpc::Authenticator> auth_;
   WatchHub hub_;
   MonitorCounters counters_;
   std::atomic<bool> stopping_{false};

@@ -11,6 +11,7 @@
 #include "cep/core/error.hpp"
 #include "cep/core/name_rule.hpp"
 #include "cep/registry/registry.hpp"
+#include "cep/rpc/status.hpp"
 #include "monitor_service.hpp"
 #include "proto_convert.hpp"
 
@@ -54,9 +55,20 @@ StreamReactor::StreamReactor(MonitorService& service, grpc::CallbackServerContex
     : service_(service), context_(context), peer_(context->peer()), opened_unix_ms_(nowUnixMs()),
       ring_(service.options().max_queued_responses) {
   service_.registerStream(this);
-  if (service_.stopping()) {
+  std::string refused;
+  try {
+    identity_ = service_.auth().identifyStream(*context);
+  } catch (const rpc::UnauthenticatedError& e) {
+    refused = e.what();
+  }
+  {
     const std::lock_guard lock(mu_);
-    finishLocked(error(StatusCode::UNAVAILABLE, "the server is shutting down"));
+    if (!refused.empty()) {
+      service_.counters().opens_refused.fetch_add(1, std::memory_order_relaxed);
+      finishLocked(error(StatusCode::UNAUTHENTICATED, refused));
+    } else if (service_.stopping()) {
+      finishLocked(error(StatusCode::UNAVAILABLE, "the server is shutting down"));
+    }
   }
   drive();
 }
@@ -300,10 +312,10 @@ Status StreamReactor::open(const pb::OpenStream& o) {
   }
   toProto(s.spec().policy, opened->mutable_policy());
   opened->set_max_batch_frames(static_cast<std::uint32_t>(service_.options().max_batch_frames));
-  spdlog::info("session {} opened: robot {}, task '{}', model version {}{} ({}), {} columns at {} Hz, from {}",
+  spdlog::info("session {} opened: robot {}, task '{}', model version {}{} ({}), {} columns at {} Hz, by {}",
                s.spec().session_id, s.spec().robot_id, s.spec().task, s.model().version,
                s.spec().pinned ? " (pinned)" : "", toString(a.method), s.spec().layout.size(), s.spec().sample_rate_hz,
-               peer_);
+               identity_);
   pb::WatchEvent event = watchEvent();
   describe(event.mutable_session_opened());
   publish(event);
@@ -470,6 +482,7 @@ void StreamReactor::describe(pb::SessionInfo* out) const {
   out->set_reaction(toProto(static_cast<Reaction>(st.reaction.load(std::memory_order_relaxed))));
   out->set_opened_unix_ms(opened_unix_ms_);
   out->set_peer(peer_);
+  out->set_identity(identity_);
 }
 
 StreamTotals StreamReactor::totals() const {

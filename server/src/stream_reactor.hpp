@@ -89,6 +89,7 @@ class StreamReactor final : public grpc::ServerBidiReactor<::cep::v1::StreamRequ
   MonitorService& service_;
   grpc::CallbackServerContext* context_;
   const std::string peer_;
+  std::string identity_;  // Authenticator::identifyStream() of the caller
   const std::int64_t opened_unix_ms_;
 
   mutable std::mutex mu_;

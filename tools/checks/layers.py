@@ -28,6 +28,10 @@ ALLOWED = {
     "trainer/src/service_messages.cpp": {"trainer", "registry", "core", "proto"},
     "trainer/cli": {"trainer", "registry", "analysis", "io", "core", "rpc"},
     "client": {"client", "analysis", "io", "core"},
+    # cep::server, the classifier server: hosts the Monitor and the trainer's services; its
+    # public headers stay free of generated code.
+    "server": {"server", "trainer", "registry", "rpc", "core", "proto"},
+    "server/include": {"server", "trainer", "registry", "rpc", "core"},
 }
 INCLUDE = re.compile(r'^\s*#\s*include\s*"cep/([a-z0-9_]+)/', re.M)
 # Include folders that are not named after their component: the generated gRPC code.

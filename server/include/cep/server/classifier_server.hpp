@@ -1,9 +1,9 @@
 #pragma once
 /// @file
 /// The classifier server (`cep-server`, docs/server.md): the cep.v1.Monitor service (robot
-/// streams, Watch, ListSessions) over the active model of the SQLite registry, with gRPC
-/// health checking (per service) and server reflection on one address, and an HTTP port
-/// with the Prometheus `/metrics`.
+/// streams, Watch, ListSessions) over the active model of the SQLite registry, the trainer's
+/// cep.v1.Registry service (and cep.v1.Trainer on request), gRPC health checking (per service)
+/// and server reflection on one address, and an HTTP port with the Prometheus `/metrics`.
 
 #include <cstddef>
 #include <filesystem>
@@ -12,6 +12,9 @@
 
 #include "cep/core/reaction_policy.hpp"
 #include "cep/registry/registry.hpp"
+#include "cep/rpc/auth.hpp"
+#include "cep/rpc/tls.hpp"
+#include "cep/trainer/training_job.hpp"
 
 namespace cep::server {
 
@@ -30,6 +33,14 @@ class ClassifierServer {
     int shutdown_grace_ms = 3000;                    ///< [ms] calls still running after this are cancelled
     ReactionPolicyConfig policy;                     ///< the reaction policy of every session (open may override fields)
     registry::RegistryOptions registry_options{};
+    /// Also serve cep.v1.Trainer: uploads and training jobs run in this process.
+    bool trainer = false;
+    double min_grouped_recall = trainer::kDefaultMinGroupedRecall;  ///< [0, 1] quality gate of the models its jobs publish
+    std::size_t max_upload_bytes = std::size_t{256} << 20;  ///< [bytes] largest recording upload (Trainer)
+    rpc::TlsOptions tls{};    ///< TLS (and mTLS with a client CA) for the gRPC port; empty = plaintext
+    /// Tokens: admin calls (activate, rollback, training, uploads) need one when a token file
+    /// is given; streams too with require_token_for_streams. client_certificates follows tls.
+    rpc::AuthOptions auth{};
   };
 
   /// Checks the options (InvalidArgument naming the field).
