@@ -211,9 +211,10 @@ add_executable(cep_server_tests
   server/monitor_stream_test.cpp
   server/monitor_errors_test.cpp
   server/hot_swap_test.cpp
+  server/server_security_test.cpp
 )
 target_include_directories(cep_server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/server/src)
-target_link_libraries(cep_server_tests PRIVATE cep::server cep::proto cep_grpc_std_test_protos cep::registry cep::core
+target_link_libraries(cep_server_tests PRIVATE cep::server cep::rpc cep::proto cep_grpc_std_test_protos cep::registry cep::core
   gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 target_compile_definitions(cep_server_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_server_tests cep-trainer cep-server)
