@@ -22,6 +22,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-queued-responses", o.max_queued_responses,
                  "Responses buffered for a client that does not read before its stream ends")
       ->capture_default_str();
+  app.add_option("--stalled-stream-ms", o.stalled_stream_ms,
+                 "A stream ended for not reading its verdicts is cancelled after this long [ms]")
+      ->capture_default_str();
   app.add_option("--shutdown-grace-ms", o.shutdown_grace_ms, "Drain time on SIGTERM [ms]")->capture_default_str();
   app.add_flag("--trainer", o.trainer, "Also serve cep.v1.Trainer (uploads and training jobs run in this process)");
   app.add_option("--min-grouped-recall", o.min_grouped_recall,

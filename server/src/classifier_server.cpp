@@ -119,8 +119,19 @@ struct ClassifierServer::Impl {
   bool monitor_serving = false;
   bool stopping = false;
 
+  /// Every 100 ms: cancels streams whose clients stopped reading (Options::stalled_stream_ms).
+  void housekeep() {
+    std::unique_lock lock(done_mu);
+    while (!done_cv.wait_for(lock, std::chrono::milliseconds(100), [&] { return shutdown_begun; })) {
+      lock.unlock();
+      monitor.cancelStalledStreams(std::chrono::milliseconds(options.stalled_stream_ms));
+      lock.lock();
+    }
+  }
+
   httplib::Server http;
   std::thread http_thread;
+  std::thread housekeeper;
   int http_port = 0;
 
   std::mutex done_mu;
@@ -136,6 +147,7 @@ ClassifierServer::ClassifierServer(Options options) {
   if (options.max_watch_queue == 0) throw InvalidArgument("server: max_watch_queue must be > 0");
   if (options.max_message_bytes < 1024) throw InvalidArgument("server: max_message_bytes must be >= 1024");
   if (options.shutdown_grace_ms < 0) throw InvalidArgument("server: shutdown_grace_ms must be >= 0");
+  if (options.stalled_stream_ms < 1) throw InvalidArgument("server: stalled_stream_ms must be >= 1");
   splitHostPort(options.listen, "listen");
   if (!options.http.empty()) splitHostPort(options.http, "http");
   options.policy.validate();
@@ -215,6 +227,7 @@ void ClassifierServer::start() {
     }
     d.http_thread = std::thread([&d] { d.http.listen_after_bind(); });
   }
+  d.housekeeper = std::thread([&d] { d.housekeep(); });
 }
 
 std::string ClassifierServer::address() const {
@@ -237,6 +250,8 @@ void ClassifierServer::shutdown() {
     if (d.shutdown_begun || !d.started || d.done) return;
     d.shutdown_begun = true;
   }
+  d.done_cv.notify_all();
+  if (d.housekeeper.joinable()) d.housekeeper.join();
   spdlog::info("server: draining");
   {
     const std::lock_guard lock(d.health_mu);

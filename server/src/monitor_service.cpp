@@ -122,6 +122,27 @@ void MonitorService::shutdown(const std::string& reason) {
   hub_.endAll(status);
 }
 
+std::size_t MonitorService::cancelStalledStreams(std::chrono::milliseconds limit) {
+  std::vector<StreamReactor*> streams;
+  {
+    const std::lock_guard lock(streams_mu_);
+    for (auto& [s, unused] : streams_) {
+      s->ref();
+      streams.push_back(s);
+    }
+  }
+  const auto now = std::chrono::steady_clock::now();
+  std::size_t cancelled = 0;
+  for (StreamReactor* s : streams) {
+    if (s->cancelIfStalled(now, limit)) {
+      ++cancelled;
+      spdlog::warn("a stream whose client stopped reading was cancelled after {} ms", limit.count());
+    }
+    s->unref();
+  }
+  return cancelled;
+}
+
 void MonitorService::publishModelLoadFailed(std::int64_t version, const std::string& error) {
   pb::WatchEvent event;
   event.set_unix_ms(

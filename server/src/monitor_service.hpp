@@ -7,6 +7,7 @@
 
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -64,6 +65,9 @@ class MonitorService final : public ::cep::v1::Monitor::CallbackService {
 
   /// Ends every stream and watch with UNAVAILABLE and `reason`; new calls are refused.
   void shutdown(const std::string& reason);
+  /// Cancels the streams that have been ending longer than `limit` because their clients do
+  /// not read (StreamReactor::cancelIfStalled); returns how many.
+  std::size_t cancelStalledStreams(std::chrono::milliseconds limit);
   /// A server-wide event (a model that fails to load) for every watcher.
   void publishModelLoadFailed(std::int64_t version, const std::string& error);
   /// Appends the Monitor's metrics in the Prometheus text format.

@@ -125,6 +125,19 @@ void StreamReactor::finishLocked(Status status, bool drop_queued) {
     end_reason_ = final_status_.ok() ? "closed by the client" : final_status_.error_message();
   }
   if (drop_queued) count_ = writing_ ? 1 : 0;
+  if (writing_) ending_since_ = std::chrono::steady_clock::now();
+}
+
+bool StreamReactor::cancelIfStalled(std::chrono::steady_clock::time_point now, std::chrono::milliseconds limit) {
+  {
+    const std::lock_guard lock(mu_);
+    if (finished_ || stall_cancelled_ || !writing_ || !ending_since_ || now - *ending_since_ < limit) return false;
+    stall_cancelled_ = true;
+    end_reason_ = final_status_.error_message() + "; cancelled after " + std::to_string(limit.count()) +
+                  " ms without the client reading";
+  }
+  context_->TryCancel();  // the write in flight fails, then the stream finishes
+  return true;
 }
 
 pb::StreamResponse* StreamReactor::append() {

@@ -11,6 +11,8 @@
 
 #include <array>
 #include <atomic>
+#include <chrono>
+#include <optional>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -54,6 +56,9 @@ class StreamReactor final : public grpc::ServerBidiReactor<::cep::v1::StreamRequ
   void describe(::cep::v1::SessionInfo* out) const;
   /// This stream's counts so far.
   StreamTotals totals() const;
+  /// Cancels the call when it has been ending for longer than `limit` because its client does
+  /// not read (the write in flight never completes); true when it did. Any thread.
+  bool cancelIfStalled(std::chrono::steady_clock::time_point now, std::chrono::milliseconds limit);
 
   void OnReadDone(bool ok) override;
   void OnWriteDone(bool ok) override;
@@ -98,6 +103,8 @@ class StreamReactor final : public grpc::ServerBidiReactor<::cep::v1::StreamRequ
   bool writing_ = false;     // a write is in flight (ring_[head_])
   bool finishing_ = false;   // the stream is to end with final_status_ once no write is in flight
   bool finished_ = false;    // Finish was called
+  std::optional<std::chrono::steady_clock::time_point> ending_since_;  // set when finishing_ with a write in flight
+  bool stall_cancelled_ = false;
   grpc::Status final_status_;
   std::string end_reason_;   // for session_closed
   ::cep::v1::StreamRequest request_;

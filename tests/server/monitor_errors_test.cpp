@@ -269,5 +269,45 @@ TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
   expectStatus(status, grpc::StatusCode::RESOURCE_EXHAUSTED, "does not read its verdicts");
 }
 
+TEST_F(MonitorErrors, AClientThatNeverReadsAgainIsEndedAndFreesItsSlot) {
+  start([](auto& o) {
+    o.max_queued_responses = 4;
+    o.max_sessions = 1;
+    o.stalled_stream_ms = 300;
+  });
+  const Recording& r = task().collision;
+  auto s = stub();
+  auto stuck = std::make_unique<OpenStream>(*s);
+  ASSERT_TRUE(stuck->open(openFor(r, "stuck")));
+  std::thread writer([&] {
+    const std::size_t n = r.frames.size();
+    for (std::size_t batch = 0; batch < 20000; ++batch) {
+      pb::StreamRequest req;
+      for (std::size_t k = 0; k < 200; ++k) {
+        const std::size_t i = batch * 200 + k;
+        pb::Frame* f = req.mutable_frames()->add_frames();
+        *f = framesOf(r, i % n, 1).frames().frames(0);
+        f->set_seq(i + 1);
+        f->set_t(static_cast<double>(i) / r.sampleRateHz());
+      }
+      if (!stuck->send(req)) break;
+    }
+  });
+  // Nobody reads: the server cancels the stream, its one session slot frees, a robot gets in.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (server_->metricsText().find("cep_sessions 0\n") == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  writer.join();  // its writes fail once the call is cancelled
+  EXPECT_NE(server_->metricsText().find("cep_errors_total{kind=\"slow_reader\"} 1"), std::string::npos);
+  expectServerStillServes();
+  while (stuck->stream->Read(&stuck->response)) {
+  }
+  // CANCELLED when the server had to cancel it; RESOURCE_EXHAUSTED when the client's transport
+  // took the write in flight after all (its buffers, not the application, read it).
+  const grpc::StatusCode code = stuck->stream->Finish().error_code();
+  EXPECT_TRUE(code == grpc::StatusCode::CANCELLED || code == grpc::StatusCode::RESOURCE_EXHAUSTED) << code;
+}
+
 }  // namespace
 }  // namespace cep::test

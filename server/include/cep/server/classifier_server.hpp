@@ -31,6 +31,9 @@ class ClassifierServer {
     std::size_t max_watch_queue = 1024;              ///< events buffered per watcher before it loses the oldest
     std::size_t max_message_bytes = std::size_t{4} << 20;  ///< [bytes] largest request message
     int shutdown_grace_ms = 3000;                    ///< [ms] calls still running after this are cancelled
+    /// [ms] a stream ended for not reading its verdicts is cancelled when its client still has
+    /// not read after this long (it then gets CANCELLED instead of RESOURCE_EXHAUSTED).
+    int stalled_stream_ms = 5000;
     ReactionPolicyConfig policy;                     ///< the reaction policy of every session (open may override fields)
     registry::RegistryOptions registry_options{};
     /// Also serve cep.v1.Trainer: uploads and training jobs run in this process.
