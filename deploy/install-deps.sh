@@ -13,6 +13,8 @@ PACKAGES=(
   python3 python3-numpy
   # client/python/cep_stream.py and its test (Debian's /usr/bin/python3 with gRPC)
   python3-grpcio python3-protobuf
+  # promtool checks /metrics in tests/server (Debian ships it in prometheus)
+  prometheus
 )
 
 missing=()

@@ -204,15 +204,21 @@ void StreamReactor::OnCancel() {
 }
 
 void StreamReactor::OnDone() {
-  if (session_) {
-    if (auto open_event = session_->openEvent()) contactEnded(*open_event);
-    pb::WatchEvent event = watchEvent();
-    describe(event.mutable_session_closed());
-    event.set_reason(end_reason_);
-    publish(event);
-    const SessionStats& s = session_->stats();
-    spdlog::info("session {} ({}) closed: {}; {} frames, {} rejected, {} dropped", session_->spec().session_id,
-                 session_->spec().robot_id, end_reason_, s.frames.load(), s.rejected.load(), s.dropped.load());
+  {
+    // gRPC runs OnDone after every other reaction has returned, but orders them only inside
+    // its own library; mu_ makes this thread see what those reactions wrote under it (and lets
+    // ThreadSanitizer, which cannot see into Debian's gRPC, check the hand-over).
+    const std::lock_guard lock(mu_);
+    if (session_) {
+      if (auto open_event = session_->openEvent()) contactEnded(*open_event);
+      pb::WatchEvent event = watchEvent();
+      describe(event.mutable_session_closed());
+      event.set_reason(end_reason_);
+      publish(event);
+      const SessionStats& s = session_->stats();
+      spdlog::info("session {} ({}) closed: {}; {} frames, {} rejected, {} dropped", session_->spec().session_id,
+                   session_->spec().robot_id, end_reason_, s.frames.load(), s.rejected.load(), s.dropped.load());
+    }
   }
   service_.unregisterStream(this);
   if (slot_claimed_) service_.releaseSession();
