@@ -6,3 +6,6 @@ add_executable(cep
   cli/analysis.cpp
 )
 target_link_libraries(cep PRIVATE cep::core cep::analysis cep::io CLI11::CLI11 nlohmann_json::nlohmann_json cep::build_flags)
+
+# The robot-side daemon `cep-robotd` and its library cep::robotd.
+add_subdirectory(robotd)

@@ -212,6 +212,7 @@ add_executable(cep_server_tests
   server/monitor_errors_test.cpp
   server/hot_swap_test.cpp
   server/server_security_test.cpp
+  server/operator_resume_test.cpp
 )
 target_include_directories(cep_server_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(cep_server_tests PRIVATE cep::server cep::rpc cep::proto cep_grpc_std_test_protos cep::registry cep::core
@@ -219,6 +220,21 @@ target_link_libraries(cep_server_tests PRIVATE cep::server cep::rpc cep::proto c
 target_compile_definitions(cep_server_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
 add_dependencies(cep_server_tests cep-trainer cep-server)
 gtest_discover_tests(cep_server_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The robot daemon (client/robotd): the watchdog on a hand-driven clock; the daemon with a
+# recording as the robot against a real ClassifierServer on 127.0.0.1 (started and stopped by
+# the tests, as in tests/server).
+add_executable(cep_robotd_tests
+  support/test_data.cpp
+  support/test_model.cpp
+  server/server_fixture.cpp
+  robotd/watchdog_test.cpp
+  robotd/robot_daemon_test.cpp
+)
+target_include_directories(cep_robotd_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_robotd_tests PRIVATE cep::robotd cep::server cep::rpc cep::proto cep::registry cep::core
+  gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+gtest_discover_tests(cep_robotd_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 # The load generator of the classifier server (bench/load): unit tests of its schedule,
 # percentiles and replay layout; cep-load against cep-echo-server and against cep-server (with a

@@ -81,4 +81,26 @@ void FrameLayout::fill(double t, std::span<const double> values, Frame& frame) c
   }
 }
 
+void FrameLayout::extract(const Frame& frame, std::span<double> values) const {
+  if (values.size() != size_) {
+    throw InvalidArgument("frame: room for " + std::to_string(values.size()) + " values, the layout has " +
+                          std::to_string(size_) + " columns");
+  }
+  for (std::size_t i = 0; i < size_; ++i) {
+    const std::size_t f = field_[i];
+    double v;
+    if (f < kOrientation) v = frame.p[f - kPosition];
+    else if (f < kTau) v = frame.o[f - kOrientation];
+    else if (f < kWrench) v = frame.tau_ext[f - kTau];
+    else if (f < kJoint) v = frame.w[f - kWrench];
+    else v = frame.q[f - kJoint];
+    values[i] = v;
+  }
+}
+
+FrameLayout FrameLayout::of(const ChannelSet& channels) {
+  const std::vector<std::string> names = channels.columnNames();
+  return parse(names);
+}
+
 }  // namespace cep

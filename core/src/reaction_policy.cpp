@@ -94,6 +94,12 @@ void ReactionPolicy::reset() noexcept {
   tap_start_t_ = 0.0;
 }
 
+void ReactionPolicy::hold() noexcept {
+  state_ = PolicyState::kStopped;
+  tap_armed_ = false;
+  tap_in_progress_ = false;
+}
+
 ReactionCommand ReactionPolicy::update(double t, ContactClass verdict, const std::array<double, kJointCount>& tau_ext) {
   if (!std::isfinite(t)) {
     throw InvalidArgument("ReactionPolicy::update: time t is " + std::string(std::isnan(t) ? "NaN" : "infinite"));

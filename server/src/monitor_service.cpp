@@ -6,7 +6,9 @@
 #include <cstdio>
 #include <vector>
 
+#include "cep/core/name_rule.hpp"
 #include "cep/rpc/status.hpp"
+#include "proto_convert.hpp"
 #include "stream_reactor.hpp"
 
 namespace cep::server {
@@ -75,6 +77,47 @@ grpc::ServerUnaryReactor* MonitorService::ListSessions(grpc::CallbackServerConte
     s->describe(response->add_sessions());
     s->unref();
   }
+  reactor->Finish(grpc::Status::OK);
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* MonitorService::Resume(grpc::CallbackServerContext* context, const pb::ResumeRequest* request,
+                                                 pb::ResumeResponse* response) {
+  auto* reactor = context->DefaultReactor();
+  std::string by;
+  try {
+    by = auth_->identify(*context);
+  } catch (const rpc::UnauthenticatedError& e) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::UNAUTHENTICATED, e.what()));
+    return reactor;
+  }
+  if (const std::string problem = nameProblem(request->robot_id()); !problem.empty()) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                                 "cep: resume: robot id '" + quoteExcerpt(request->robot_id()) + "': " + problem));
+    return reactor;
+  }
+  std::vector<StreamReactor*> streams;
+  {
+    const std::lock_guard lock(streams_mu_);
+    for (auto& [s, unused] : streams_) {
+      if (s->session() && s->session()->spec().robot_id == request->robot_id()) {
+        s->ref();
+        streams.push_back(s);
+      }
+    }
+  }
+  std::optional<std::pair<std::string, PolicyState>> resumed;
+  for (StreamReactor* s : streams) {
+    if (!resumed) resumed = s->operatorResume(request->reason(), by);
+    s->unref();
+  }
+  if (!resumed) {
+    reactor->Finish(grpc::Status(grpc::StatusCode::NOT_FOUND,
+                                 "cep: resume: robot '" + request->robot_id() + "' has no live session"));
+    return reactor;
+  }
+  response->set_session_id(resumed->first);
+  response->set_before(toProto(resumed->second));
   reactor->Finish(grpc::Status::OK);
   return reactor;
 }

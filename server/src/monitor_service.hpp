@@ -62,6 +62,8 @@ class MonitorService final : public ::cep::v1::Monitor::CallbackService {
   grpc::ServerUnaryReactor* ListSessions(grpc::CallbackServerContext* context,
                                          const ::cep::v1::ListSessionsRequest* request,
                                          ::cep::v1::ListSessionsResponse* response) override;
+  grpc::ServerUnaryReactor* Resume(grpc::CallbackServerContext* context, const ::cep::v1::ResumeRequest* request,
+                                   ::cep::v1::ResumeResponse* response) override;
 
   /// Ends every stream and watch with UNAVAILABLE and `reason`; new calls are refused.
   void shutdown(const std::string& reason);

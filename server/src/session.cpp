@@ -33,6 +33,7 @@ Session::Session(SessionSpec spec, std::shared_ptr<const ServedModel> model, con
   // Read before building: a version activated while this session opens is adopted at once.
   if (source_) seen_generation_ = source_->generation();
   pipeline_ = makePipeline(*model_);
+  if (spec_.start_stopped) pipeline_->holdReactions();
   stats_.model_version.store(model_->version, std::memory_order_relaxed);
 }
 
@@ -205,6 +206,8 @@ void Session::track(const SessionVerdict& out) {
     if (observer_) observer_->reactionChanged(out, from);
   }
 }
+
+PolicyState Session::policyState() const noexcept { return pipeline_->policyState(); }
 
 PolicyState Session::resume() noexcept {
   const PolicyState before = pipeline_->policyState();

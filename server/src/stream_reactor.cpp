@@ -300,6 +300,7 @@ Status StreamReactor::open(const pb::OpenStream& o) {
   spec.task = o.task();
   spec.sample_rate_hz = o.sample_rate_hz();
   spec.pinned = o.model_version() > 0;
+  spec.start_stopped = o.start_stopped();
   if (model->model->artifact().dbm && !reference) {
     return refuse(StatusCode::NOT_FOUND,
                   "model version " + std::to_string(model->version) + " (" +
@@ -331,6 +332,10 @@ Status StreamReactor::open(const pb::OpenStream& o) {
   }
   toProto(s.spec().policy, opened->mutable_policy());
   opened->set_max_batch_frames(static_cast<std::uint32_t>(service_.options().max_batch_frames));
+  opened->set_policy_state(toProto(s.policyState()));
+  if (s.spec().start_stopped) {
+    spdlog::info("session {} starts stopped: {}", s.spec().session_id, quoteExcerpt(o.start_stopped_reason(), 200));
+  }
   spdlog::info("session {} opened: robot {}, task '{}', model version {}{} ({}), {} columns at {} Hz, by {}",
                s.spec().session_id, s.spec().robot_id, s.spec().task, s.model().version,
                s.spec().pinned ? " (pinned)" : "", toString(a.method), s.spec().layout.size(), s.spec().sample_rate_hz,
@@ -405,6 +410,24 @@ Status StreamReactor::resume(const pb::Resume& request) {
   spdlog::info("session {}: resumed from {} ({})", session_->spec().session_id, toString(before),
                quoteExcerpt(request.reason(), 200));
   return Status::OK;
+}
+
+std::optional<std::pair<std::string, PolicyState>> StreamReactor::operatorResume(const std::string& reason,
+                                                                                const std::string& by) {
+  std::optional<std::pair<std::string, PolicyState>> out;
+  {
+    const std::lock_guard lock(mu_);
+    if (!session_ || finishing_) return std::nullopt;
+    pb::StreamResponse* r = append();
+    if (!r) return std::nullopt;  // the client does not read: it would not learn of the resume
+    const PolicyState before = session_->resume();
+    r->mutable_resumed()->set_before(toProto(before));
+    spdlog::info("session {}: resumed from {} by {} ({})", session_->spec().session_id, toString(before), by,
+                 quoteExcerpt(reason, 200));
+    out.emplace(session_->spec().session_id, before);
+  }
+  drive();
+  return out;
 }
 
 Status StreamReactor::close() {

@@ -52,6 +52,10 @@ class StreamReactor final : public grpc::ServerBidiReactor<::cep::v1::StreamRequ
   void end(const grpc::Status& status);
   /// The session once opened (null before); its spec is immutable, its stats atomic.
   const Session* session() const noexcept { return live_session_.load(std::memory_order_acquire); }
+  /// An operator's resume from outside the stream (Monitor.Resume): re-arms the session's
+  /// policy and queues a `resumed` response. The session id and the state released, or
+  /// nullopt when the stream has no session, is ending, or its client does not read. Any thread.
+  std::optional<std::pair<std::string, PolicyState>> operatorResume(const std::string& reason, const std::string& by);
   /// Fills `out` for ListSessions / Watch. Call only when session() is not null.
   void describe(::cep::v1::SessionInfo* out) const;
   /// This stream's counts so far.

@@ -413,6 +413,11 @@ void Twin::apply(const ReactionCommand& command) {
 bool Twin::running() const {
   return impl_->frame_count < impl_->frame_total;
 }
+std::optional<double> Twin::taskProgress() const {
+  const double total = impl_->trajectory.duration();
+  if (!(total > 0.0)) return std::nullopt;
+  return std::clamp(impl_->governor.trajectoryTime() / total, 0.0, 1.0);
+}
 const GroundTruth& Twin::groundTruth() const noexcept {
   return impl_->truth;
 }

@@ -59,6 +59,37 @@ TEST(FrameLayout, EveryCanonicalColumnRoundTrips) {
   EXPECT_EQ(layout.size(), FrameLayout::kMaxColumns);
 }
 
+TEST(FrameLayout, ExtractIsTheInverseOfFillInStreamOrder) {
+  const std::vector<std::string> columns = {"q2", "fx", "fy", "fz", "mx", "my", "mz", "tau7", "px", "py", "pz"};
+  const FrameLayout layout = FrameLayout::parse(columns);
+  Frame f;
+  f.q[1] = 0.25;
+  f.w = {1, 2, 3, 4, 5, 6};
+  f.tau_ext[6] = -7.5;
+  f.p = {0.1, 0.2, 0.3};
+  std::vector<double> values(layout.size());
+  layout.extract(f, values);
+  EXPECT_EQ(values, (std::vector<double>{0.25, 1, 2, 3, 4, 5, 6, -7.5, 0.1, 0.2, 0.3}));
+  Frame back;
+  layout.fill(f.t, values, back);
+  std::vector<double> again(layout.size());
+  layout.extract(back, again);
+  EXPECT_EQ(again, values);
+
+  std::vector<double> short_row(3);
+  EXPECT_THROW(layout.extract(f, short_row), InvalidArgument);
+}
+
+TEST(FrameLayout, OfAChannelSetIsItsCanonicalColumns) {
+  ChannelSet c;
+  c.tau.set();
+  c.wrench.set();
+  const FrameLayout layout = FrameLayout::of(c);
+  EXPECT_EQ(layout.columnNames(), c.columnNames());
+  EXPECT_EQ(layout.channels(), c);
+  EXPECT_EQ(layout.size(), 13U);
+}
+
 TEST(FrameLayout, RefusesWhatARecordingHeaderWouldRefuse) {
   EXPECT_NE(errorOf({}).find("no columns"), std::string::npos);
   EXPECT_NE(errorOf({"tau1", "torque"}).find("unknown column 'torque'"), std::string::npos);

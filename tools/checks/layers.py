@@ -28,6 +28,11 @@ ALLOWED = {
     "trainer/src/service_messages.cpp": {"trainer", "registry", "core", "proto"},
     "trainer/cli": {"trainer", "registry", "analysis", "io", "core", "rpc"},
     "client": {"client", "analysis", "io", "core"},
+    # cep::robotd, the robot-side daemon: a robot behind cep::RobotInterface, its stream to
+    # cep-server; no simulator (a real arm's adapter needs none). Its CLI adds the twin.
+    "client/robotd": {"robotd", "rpc", "core", "proto"},
+    "client/robotd/include": {"robotd", "rpc", "core"},
+    "client/robotd/cli": {"robotd", "rpc", "sim", "io", "core"},
     # cep::server, the classifier server: hosts the Monitor and the trainer's services; its
     # public headers stay free of generated code.
     "server": {"server", "trainer", "registry", "rpc", "core", "proto"},

@@ -41,9 +41,10 @@ run_one() {
   local sanitizer="$1" dir="$2"
   local build="$root/$dir" logs="$root/$dir/sanitizer-logs" status=0
   echo "== $sanitizer: building $dir"
+  mkdir -p "$build"
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCEP_SANITIZE="$sanitizer" \
-    -DCEP_BUILD_BENCH=OFF "${launcher[@]}" > "$build.configure.log" 2>&1 ||
-    { cat "$build.configure.log"; return 1; }
+    -DCEP_BUILD_BENCH=OFF "${launcher[@]}" > "$build/configure.log" 2>&1 ||
+    { cat "$build/configure.log"; return 1; }
   cmake --build "$build" -j "$jobs" --target cep_server_tests cep_rpc_tests cep_trainer_service_tests cep-server cep-trainer
   rm -rf "$logs" && mkdir -p "$logs"
   export TSAN_OPTIONS="suppressions=$root/tools/tsan.supp log_path=$logs/tsan second_deadlock_stack=1"

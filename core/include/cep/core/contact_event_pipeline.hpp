@@ -115,6 +115,8 @@ class ContactEventPipeline {
   /// Re-arms the reaction policy only (an operator's explicit resume after a stop); the
   /// feature window and reference alignment are kept.
   void resumeReactions() noexcept { policy_.reset(); }
+  /// Holds the reaction policy in Stopped (ReactionPolicy::hold()); the window is kept.
+  void holdReactions() noexcept { policy_.hold(); }
   /// Overrides the online hold (default: the artifact's merge_gap − 1 frames; 0 = none), e.g.
   /// to measure its effect. Takes effect from the next frame.
   void setHoldFrames(std::size_t frames) noexcept { hold_ = frames; }

@@ -35,6 +35,11 @@ class FrameLayout {
   /// of absent channels keep their values. No allocation. Throws InvalidArgument when the
   /// value count differs from size().
   void fill(double t, std::span<const double> values, Frame& frame) const;
+  /// The inverse of fill(): writes the frame's values of the columns, in stream order, into
+  /// `values`. No allocation. Throws InvalidArgument when values.size() differs from size().
+  void extract(const Frame& frame, std::span<double> values) const;
+  /// The layout of `channels`' columns in canonical order (ChannelSet::columnNames()).
+  static FrameLayout of(const ChannelSet& channels);
 
  private:
   std::array<unsigned char, kMaxColumns> field_{};  ///< per stream column: the field id (see frame_layout.cpp)

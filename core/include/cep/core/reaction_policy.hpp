@@ -132,6 +132,10 @@ class ReactionPolicy {
   /// Back to Nominal with no history (also forgets the last time, so a new stream may start
   /// at any t). This is the operator's explicit resume when tap_to_resume is off.
   void reset() noexcept;
+  /// Into Stopped, as after a collision: kStop until a tap (which needs a quiet verdict first)
+  /// or reset(). For a stream that must not set the robot moving by itself (a daemon
+  /// reconnecting after a fail-safe stop).
+  void hold() noexcept;
 
   /// The configuration this policy was built with.
   const ReactionPolicyConfig& config() const noexcept { return config_; }

@@ -4,6 +4,8 @@
 /// through this interface only. The MuJoCo twin (`cep::sim::Twin`) implements it, and so
 /// would an adapter for a real arm (libfranka, KUKA FRI, ...). Tests fake it.
 
+#include <optional>
+
 #include "cep/core/frame.hpp"
 #include "cep/core/reaction_policy.hpp"
 
@@ -28,6 +30,8 @@ class RobotInterface {
   virtual void apply(const ReactionCommand& command) = 0;
   /// False once the task's trajectory is finished (or the robot was shut down).
   virtual bool running() const = 0;
+  /// How far the task has come, in [0, 1], if the robot knows (for the operator's display).
+  virtual std::optional<double> taskProgress() const { return std::nullopt; }
 };
 
 }  // namespace cep

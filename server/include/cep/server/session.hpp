@@ -35,6 +35,7 @@ struct SessionSpec {
   double sample_rate_hz = 0.0;  ///< [Hz]
   bool pinned = false;     ///< keep the first model; never swap
   ReactionPolicyConfig policy;
+  bool start_stopped = false;  ///< the policy starts Stopped (ReactionPolicy::hold())
 };
 
 /// One frame as it arrives.
@@ -119,6 +120,8 @@ class Session {
   /// An operator's resume: re-arms the reaction policy (the window is kept). Returns the
   /// policy state it released.
   PolicyState resume() noexcept;
+  /// The running pipeline's policy state.
+  PolicyState policyState() const noexcept;
   /// The switch made by the last process() call, if any (then cleared).
   std::optional<ModelSwitch> takeSwitch() noexcept;
   /// The contact event in progress, if any (a stream that ends inside one reports it ended).

@@ -63,6 +63,9 @@ class Twin final : public RobotInterface {
   void apply(const ReactionCommand& command) override;
   /// False once the simulated time reaches the scenario's duration.
   bool running() const override;
+  /// Trajectory time over the taught trajectory's duration, in [0, 1] (it stands still while
+  /// the arm is stopped or retracting).
+  std::optional<double> taskProgress() const override;
 
   /// Ground truth of the last frame returned by readFrame().
   const GroundTruth& groundTruth() const noexcept;
