@@ -70,6 +70,7 @@ StreamReactor::StreamReactor(MonitorService& service, grpc::CallbackServerContex
       finishLocked(error(StatusCode::UNAVAILABLE, "the server is shutting down"));
     }
   }
+  constructed_.store(true, std::memory_order_release);
   drive();
 }
 
@@ -157,6 +158,7 @@ void StreamReactor::end(const Status& status) {
 }
 
 void StreamReactor::OnReadDone(bool ok) {
+  seeConstruction();
   {
     const std::lock_guard lock(mu_);
     if (!ok) {
@@ -181,6 +183,7 @@ void StreamReactor::OnReadDone(bool ok) {
 }
 
 void StreamReactor::OnWriteDone(bool ok) {
+  seeConstruction();
   {
     const std::lock_guard lock(mu_);
     writing_ = false;
@@ -195,6 +198,7 @@ void StreamReactor::OnWriteDone(bool ok) {
 }
 
 void StreamReactor::OnCancel() {
+  seeConstruction();
   {
     const std::lock_guard lock(mu_);
     end_reason_ = end_reason_.empty() ? "cancelled by the client" : end_reason_;
@@ -204,6 +208,7 @@ void StreamReactor::OnCancel() {
 }
 
 void StreamReactor::OnDone() {
+  seeConstruction();
   {
     // gRPC runs OnDone after every other reaction has returned, but orders them only inside
     // its own library; mu_ makes this thread see what those reactions wrote under it (and lets

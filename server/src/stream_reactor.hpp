@@ -101,6 +101,12 @@ class StreamReactor final : public grpc::ServerBidiReactor<::cep::v1::StreamRequ
   std::string identity_;  // Authenticator::identifyStream() of the caller
   const std::int64_t opened_unix_ms_;
 
+  // gRPC hands a new reactor to the thread of its first reaction inside its own library, out
+  // of ThreadSanitizer's sight; this release (end of the constructor) and the acquire at the
+  // start of every reaction make the hand-over visible to it. It costs one load per reaction.
+  std::atomic<bool> constructed_{false};
+  void seeConstruction() const noexcept { (void)constructed_.load(std::memory_order_acquire); }
+
   mutable std::mutex mu_;
   bool driving_ = false;
   bool want_read_ = true;    // a StartRead is due

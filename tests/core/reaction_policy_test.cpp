@@ -369,6 +369,26 @@ TEST(ReactionPolicy, RetractDirectionIsUnitForExtremeTorqueMagnitudes) {
 
 // ---------------------------------------------------------------- tap to resume
 
+TEST(ReactionPolicy, HoldStopsUntilATapThatFollowsAQuietVerdictOrAReset) {
+  ReactionPolicy policy;
+  feed(policy, 0, 3, kNone);
+  policy.hold();
+  EXPECT_EQ(policy.state(), PolicyState::kStopped);
+  // A control run right away is not a tap: a quiet verdict must come first.
+  EXPECT_EQ(feed(policy, 4, 8, kControl), stopCmd());
+  EXPECT_EQ(feed(policy, 9, 9, kNone), stopCmd());
+  EXPECT_EQ(policy.state(), PolicyState::kStopped);
+  // Quiet seen: a short control run then a quiet verdict is a tap and resumes.
+  EXPECT_EQ(feed(policy, 10, 13, kControl), stopCmd());
+  EXPECT_EQ(policy.update(14 * kDt, kNone, kZeroTau), resumedCmd());
+  EXPECT_EQ(policy.state(), PolicyState::kNominal);
+  // An operator's reset releases a hold at once.
+  policy.hold();
+  EXPECT_EQ(policy.update(15 * kDt, kNone, kZeroTau), stopCmd());
+  policy.reset();
+  EXPECT_EQ(policy.update(16 * kDt, kNone, kZeroTau), continueCmd());
+}
+
 TEST(ReactionPolicy, ShortTapWhileStoppedResumesTheTask) {
   ReactionPolicy policy = stoppedAndQuiet();
   EXPECT_EQ(feed(policy, 5, 10, kControl, kPushTau), stopCmd());  // a stopped robot is never made compliant

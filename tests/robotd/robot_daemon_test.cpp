@@ -18,16 +18,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
-const ModelArtifact& tbmArtifact() {
-  static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kTbm, 7);
-  return a;
-}
-
 using RobotDaemonTest = ServerFixture;
 
 robotd::DaemonOptions optionsFor(const server::ClassifierServer& server) {
@@ -76,11 +66,11 @@ TEST_F(RobotDaemonTest, LockStepAppliesEveryVerdictsReactionInOrder) {
 TEST_F(RobotDaemonTest, PacedRunAnswersEveryFrameWithoutAFailSafeStop) {
   publish(tbmArtifact(), true);
   start();
-  const Recording& r = task().task;
+  const Recording r = syntheticTask(7, 4.0).task;
   robotd::ReplayRobot robot(r);
   robotd::DaemonOptions o = optionsFor(*server_);
-  o.speed = 4.0;                                    // 2 kHz
-  o.deadline = std::chrono::milliseconds(500);      // generous: a loaded CI machine must not trip it
+  o.speed = 1.0;                                    // real time: 500 Hz, within a sanitizer build's reach
+  o.deadline = std::chrono::seconds(2);             // generous: a loaded or sanitizer build must not trip it
   robotd::RobotDaemon daemon(robot, o);
   const robotd::DaemonSummary s = daemon.run();
   EXPECT_TRUE(s.completed) << s.stopped_by;
@@ -90,8 +80,8 @@ TEST_F(RobotDaemonTest, PacedRunAnswersEveryFrameWithoutAFailSafeStop) {
   EXPECT_EQ(s.links_opened, 1U);
   // Paced: the last frames' verdicts may still be in flight when the recording ends.
   EXPECT_GE(s.verdicts + 16, s.frames);
-  // 4 × real time: frames / (rate × 4) seconds at least.
-  EXPECT_GE(s.wall_s, static_cast<double>(r.frames.size()) / (r.sampleRateHz() * 4.0) * 0.95);
+  // Paced at the recording's rate: its duration at least.
+  EXPECT_GE(s.wall_s, static_cast<double>(r.frames.size()) / r.sampleRateHz() * 0.95);
 }
 
 TEST_F(RobotDaemonTest, AServerThatGoesAwayStopsTheRobotAndTheNextSessionHoldsItUntilAResume) {

@@ -16,11 +16,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
 using HotSwap = ServerFixture;
 
 TEST_F(HotSwap, ActivationInAnotherProcessSwitchesEveryFollowingStreamOnceAtAFrameBoundary) {

@@ -14,16 +14,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
-const ModelArtifact& tbmArtifact() {
-  static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kTbm, 7);
-  return a;
-}
-
 /// One open stream, driven request by request.
 struct OpenStream {
   explicit OpenStream(pb::Monitor::Stub& stub) : stream(stub.Stream(&context)) {
@@ -233,7 +223,12 @@ TEST_F(MonitorErrors, TheSessionLimitRefusesOneMoreAndFreesOnClose) {
 }
 
 TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
-  start([](auto& o) { o.max_queued_responses = 4; });
+  // The stalled-stream cancel (next test) is kept out of the way: on a slow (sanitizer) build
+  // the checks below can take longer than its 5 s, and this test is about the status.
+  start([](auto& o) {
+    o.max_queued_responses = 4;
+    o.stalled_stream_ms = 10 * 60 * 1000;
+  });
   const Recording& r = task().collision;
   auto s = stub();
   OpenStream stuck(*s);

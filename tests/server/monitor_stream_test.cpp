@@ -17,16 +17,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
-const ModelArtifact& tbmArtifact() {
-  static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kTbm, 7);
-  return a;
-}
-
 const ModelArtifact& dbmArtifact() {
   static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kDbm, 7);
   return a;

@@ -14,16 +14,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
-const ModelArtifact& tbmArtifact() {
-  static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kTbm, 7);
-  return a;
-}
-
 using OperatorResume = ServerFixture;
 
 grpc::Status resume(pb::Monitor::Stub& stub, const std::string& robot, pb::ResumeResponse* out,

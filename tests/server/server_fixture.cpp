@@ -9,6 +9,16 @@
 
 namespace cep::test {
 
+const SyntheticTask& task() {
+  static const SyntheticTask t = syntheticTask(7);
+  return t;
+}
+
+const ModelArtifact& tbmArtifact() {
+  static const ModelArtifact a = trainedTestArtifact(DetectionMethod::kTbm, 7);
+  return a;
+}
+
 pb::OpenStream openFor(const Recording& r, const std::string& robot, const std::string& task) {
   pb::OpenStream o;
   o.set_robot_id(robot);

@@ -19,10 +19,16 @@
 #include "cep/core/recording.hpp"
 #include "cep/server/classifier_server.hpp"
 #include "cep/v1/monitor.grpc.pb.h"
+#include "support/test_model.hpp"
 
 namespace cep::test {
 
 namespace pb = ::cep::v1;
+
+/// The synthetic task of seed 7 (support/test_model.hpp), built once per process.
+const SyntheticTask& task();
+/// A TBM artifact trained on it (seed 7), built once per process.
+const ModelArtifact& tbmArtifact();
 
 /// Everything one Monitor.Stream call returned.
 struct StreamResult {

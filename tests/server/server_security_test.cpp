@@ -24,11 +24,6 @@
 namespace cep::test {
 namespace {
 
-const SyntheticTask& task() {
-  static const SyntheticTask t = syntheticTask(7);
-  return t;
-}
-
 class ServerSecurity : public ServerFixture {
  protected:
   void SetUp() override {

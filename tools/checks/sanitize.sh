@@ -12,8 +12,9 @@
 # What runs, in each build: every test of cep_server_tests (streams, Watch, ListSessions,
 # health, reflection, metrics, bad input, slow and stalled readers, hot swap with cep-trainer
 # activate in another process, tokens, TLS, the binary's SIGTERM drain), cep_rpc_tests (status
-# mapping, tokens, TLS) and cep_trainer_service_tests (the Trainer and Registry services the
-# server hosts, their error paths and token checks). The cep-server and cep-trainer processes
+# mapping, tokens, TLS), cep_trainer_service_tests (the Trainer and Registry services the
+# server hosts, their error paths and token checks) and cep_robotd_tests (the robot daemon:
+# watchdog, lock-step and paced runs, a server that goes away, reconnect, resume). The cep-server and cep-trainer processes
 # the tests start are built with the same sanitizer; every process writes its reports to
 # <build>/sanitizer-logs/, and the script fails when a test fails or a report is written there.
 # Exit status: 0 clean, 1 a test failed or a sanitizer reported, 2 misuse.
@@ -45,14 +46,14 @@ run_one() {
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCEP_SANITIZE="$sanitizer" \
     -DCEP_BUILD_BENCH=OFF "${launcher[@]}" > "$build/configure.log" 2>&1 ||
     { cat "$build/configure.log"; return 1; }
-  cmake --build "$build" -j "$jobs" --target cep_server_tests cep_rpc_tests cep_trainer_service_tests cep-server cep-trainer
+  cmake --build "$build" -j "$jobs" --target cep_server_tests cep_rpc_tests cep_trainer_service_tests cep_robotd_tests cep-server cep-trainer cep-robotd
   rm -rf "$logs" && mkdir -p "$logs"
-  export TSAN_OPTIONS="suppressions=$root/tools/tsan.supp log_path=$logs/tsan second_deadlock_stack=1"
+  export TSAN_OPTIONS="suppressions=$root/tools/tsan.supp log_path=$logs/tsan second_deadlock_stack=1 history_size=7"
   export ASAN_OPTIONS="log_path=$logs/asan detect_leaks=1 strict_string_checks=1"
   export UBSAN_OPTIONS="log_path=$logs/ubsan print_stacktrace=1 halt_on_error=1"
   local tmp
   tmp="$(mktemp -d "${TMPDIR:-/tmp}/cep-sanitize.XXXXXX")"
-  for test in cep_server_tests cep_rpc_tests cep_trainer_service_tests; do
+  for test in cep_server_tests cep_rpc_tests cep_trainer_service_tests cep_robotd_tests; do
     echo "== $sanitizer: $test"
     if ! (cd "$tmp" && TMPDIR="$tmp" "$build/bin/$test" > "$logs/$test.out" 2>&1); then
       echo "FAILED: $test (output: $logs/$test.out)"
