@@ -190,11 +190,16 @@ MonitorLink::MonitorLink(const LinkOptions& options, const StreamSpec& spec, Lin
     o->set_start_stopped(true);
     o->set_start_stopped_reason(spec.start_stopped_reason);
   }
-  m.reader = std::thread([&m] { m.readLoop(); });
-  {
-    const std::lock_guard lock(m.write_mu);
-    m.stream->Write(open_request);  // a failure shows as the stream's end below
-  }
+  // The reader thread writes `open` first: against a server that accepts the connection but
+  // never answers (a frozen process) the write may block, and this thread must still be able
+  // to give up after open_timeout (TryCancel ends the write).
+  m.reader = std::thread([&m, request = std::move(open_request)] {
+    {
+      const std::lock_guard lock(m.write_mu);
+      m.stream->Write(request);  // a failure shows as the stream's end
+    }
+    m.readLoop();
+  });
   std::unique_lock lock(m.mu);
   const bool answered = m.cv.wait_for(lock, options.open_timeout, [&] { return m.got_opened || m.finished; });
   if (m.got_opened) return;

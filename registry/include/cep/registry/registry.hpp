@@ -220,7 +220,7 @@ struct AuditEntry {
   std::string action;            ///< "activate", "rollback"
   std::optional<std::int64_t> from_version;  ///< active before (none if there was none)
   std::int64_t to_version = 0;   ///< active after
-  std::string actor;             ///< who asked ("cli:user", "grpc:peer", "auto")
+  std::string actor;             ///< who asked: "cli" (cep-trainer), or over gRPC the authenticated identity ("token:NAME", "cert:CN", "peer:ADDR")
   std::string reason;
 };
 
