@@ -236,6 +236,16 @@ target_link_libraries(cep_robotd_tests PRIVATE cep::robotd cep::server cep::rpc 
   gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 gtest_discover_tests(cep_robotd_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
+# cep-robotd, cep-server, cep-sim and cep-trainer as processes on 127.0.0.1: the closed loop
+# with the twin and the server killed or frozen mid-run.
+add_executable(cep_robotd_process_tests robotd/robotd_process_test.cpp)
+target_include_directories(cep_robotd_process_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_robotd_process_tests PRIVATE cep::proto cep::core gRPC::grpc++ GTest::gtest GTest::gtest_main
+  nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_robotd_process_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_robotd_process_tests cep-robotd cep-server cep-sim cep-trainer)
+gtest_discover_tests(cep_robotd_process_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
 # The load generator of the classifier server (bench/load): unit tests of its schedule,
 # percentiles and replay layout; cep-load against cep-echo-server and against cep-server (with a
 # model cep-trainer trains on data/samples), real servers on 127.0.0.1 that the tests start and

@@ -113,7 +113,7 @@ nlohmann::json summaryJson(const rd::DaemonSummary& s, const std::string& source
   j["latency_max_us"] = rd::percentile(s.latency_us, 100);
   j["model_versions"] = s.model_versions;
   auto& stops = j["fail_safe_stops"] = nlohmann::json::array();
-  for (const auto& f : s.fail_safe_stops) stops.push_back({{"robot_t", f.robot_t}, {"wall_s", f.wall_s}, {"reason", f.reason}});
+  for (const auto& f : s.fail_safe_stops) stops.push_back({{"robot_t", f.robot_t}, {"wall_s", f.wall_s}, {"unix_ms", f.unix_ms}, {"reason", f.reason}});
   auto& reactions = j["reactions"] = nlohmann::json::array();
   for (const auto& r : s.reactions) {
     reactions.push_back({{"robot_t", r.robot_t}, {"reaction", cep::toString(r.reaction)}, {"label", cep::toString(r.label)},

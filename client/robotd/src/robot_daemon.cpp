@@ -446,7 +446,11 @@ class RobotDaemon::ControlLoop {
     d_.robot_.apply(stopCommand());
     state_ = LinkState::kFailSafe;
     record(Reaction::kStop, true);
-    out_.fail_safe_stops.push_back({robot_t_, std::chrono::duration<double>(Clock::now() - wall0_).count(), reason});
+    const auto unix_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count();
+    out_.fail_safe_stops.push_back(
+        {robot_t_, std::chrono::duration<double>(Clock::now() - wall0_).count(), unix_ms, reason});
     spdlog::warn("robotd: fail-safe stop at t = {:.3f} s: {}", robot_t_, reason);
     setNote("fail-safe stop: " + reason);
     watchdog_.clear();

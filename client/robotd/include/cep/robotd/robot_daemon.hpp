@@ -58,6 +58,7 @@ std::string_view toString(LinkState s) noexcept;
 struct FailSafeStop {
   double robot_t = 0.0;       ///< [s] robot time of the cycle that stopped
   double wall_s = 0.0;        ///< [s] since the run started
+  std::int64_t unix_ms = 0;   ///< [ms] wall clock (system_clock), to line it up with other processes
   std::string reason;
 };
 
