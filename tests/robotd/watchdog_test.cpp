@@ -1,10 +1,11 @@
 // The daemon's fail-safe clock on a hand-driven clock: expiry after the deadline, the wait of
-// each answered frame, in-order answers, overflow, clear.
+// each answered frame, in-order answers, overflow, clear; the summary's nearest-rank percentile.
 #include "cep/robotd/watchdog.hpp"
 
 #include <gtest/gtest.h>
 
 #include "cep/core/error.hpp"
+#include "cep/robotd/robot_daemon.hpp"
 
 namespace cep::robotd {
 namespace {
@@ -57,6 +58,16 @@ TEST(Watchdog, MoreUnansweredFramesThanItsCapacityCountAsExpiredUntilCleared) {
 TEST(Watchdog, RefusesADeadlineOrCapacityOfZero) {
   EXPECT_THROW(Watchdog(microseconds(0), 4), InvalidArgument);
   EXPECT_THROW(Watchdog(milliseconds(20), 0), InvalidArgument);
+}
+
+TEST(Percentile, IsTheNearestRank) {
+  EXPECT_EQ(percentile({}, 50), 0.0);
+  const std::vector<double> v = {10, 1, 9, 2, 8, 3, 7, 4, 6, 5};
+  EXPECT_EQ(percentile(v, 0), 1.0);
+  EXPECT_EQ(percentile(v, 50), 5.0);   // the 5th of 10
+  EXPECT_EQ(percentile(v, 51), 6.0);
+  EXPECT_EQ(percentile(v, 99), 10.0);
+  EXPECT_EQ(percentile(v, 100), 10.0);
 }
 
 }  // namespace

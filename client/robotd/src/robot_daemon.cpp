@@ -57,7 +57,7 @@ ReactionCommand stopCommand() {
 /// guards all of it except the status snapshot (`status_mu`).
 struct RobotDaemon::Shared {
   std::mutex mu;
-  std::condition_variable sender_cv;   // frames queued, a drop, a close or quit
+  std::condition_variable sender_cv;   // frames queued, a drop or the close
   std::condition_variable control_cv;  // a verdict, a link up or down
   std::vector<QueuedFrame> queue;      // ring of max_queued_frames
   std::size_t queue_head = 0;
@@ -77,7 +77,6 @@ struct RobotDaemon::Shared {
   std::uint64_t drop_generation = 0;
   std::string drop_reason;
   bool close_requested = false;
-  bool quit = false;
 
   // Mailbox from the reader thread.
   bool has_verdict = false;
@@ -136,19 +135,18 @@ class RobotDaemon::Sender {
 
   void loop() {
     for (;;) {
-      if (quitting()) break;
       takeDropRequest();
       if (!link_) {
         if (closing()) break;
         if (next_gen_ > 1 && !d_.options_.reconnect) {
           std::unique_lock lock(s_.mu);
-          s_.sender_cv.wait(lock, [&] { return s_.quit || s_.close_requested; });
+          s_.sender_cv.wait(lock, [&] { return s_.close_requested; });
           break;
         }
         if (!connect()) {
           if (failed_first_) return;
           std::unique_lock lock(s_.mu);
-          s_.sender_cv.wait_for(lock, backoff_, [&] { return s_.quit || s_.close_requested; });
+          s_.sender_cv.wait_for(lock, backoff_, [&] { return s_.close_requested; });
           backoff_ = std::min(backoff_ * 2, d_.options_.backoff_max);
         }
         continue;
@@ -159,10 +157,6 @@ class RobotDaemon::Sender {
   }
 
  private:
-  bool quitting() {
-    const std::lock_guard lock(s_.mu);
-    return s_.quit;
-  }
   bool closing() {
     const std::lock_guard lock(s_.mu);
     return s_.close_requested;
@@ -265,7 +259,7 @@ class RobotDaemon::Sender {
     {
       std::unique_lock lock(s_.mu);
       s_.sender_cv.wait_for(lock, std::chrono::milliseconds(20), [&] {
-        return s_.quit || s_.queue_count > 0 || s_.close_requested || (s_.drop_requested && s_.drop_generation == gen_);
+        return s_.queue_count > 0 || s_.close_requested || (s_.drop_requested && s_.drop_generation == gen_);
       });
       const std::size_t limit = std::max<std::size_t>(1, s_.opened.max_batch_frames);
       while (s_.queue_count > 0 && batch_.size() < limit) {
