@@ -236,6 +236,20 @@ target_link_libraries(cep_robotd_tests PRIVATE cep::robotd cep::server cep::rpc 
   gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
 gtest_discover_tests(cep_robotd_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
+# The operator's commands of `cep` (client/cli/operator.cpp) against a real ClassifierServer.
+add_executable(cep_operator_tests
+  support/test_data.cpp
+  support/test_model.cpp
+  server/server_fixture.cpp
+  client/operator_test.cpp
+)
+target_include_directories(cep_operator_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cep_operator_tests PRIVATE cep::server cep::rpc cep::proto cep::registry cep::core
+  gRPC::grpc++ GTest::gtest GTest::gtest_main LibSvm::svm nlohmann_json::nlohmann_json cep::build_flags)
+target_compile_definitions(cep_operator_tests PRIVATE CEP_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CEP_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}")
+add_dependencies(cep_operator_tests cep)
+gtest_discover_tests(cep_operator_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+
 # cep-robotd, cep-server, cep-sim and cep-trainer as processes on 127.0.0.1: the closed loop
 # with the twin and the server killed or frozen mid-run.
 add_executable(cep_robotd_process_tests robotd/robotd_process_test.cpp)

@@ -7,6 +7,7 @@
 
 #include "cep/core/error.hpp"
 #include "commands.hpp"
+#include "operator.hpp"
 
 namespace {
 
@@ -86,10 +87,56 @@ Command addStats(CLI::App& app, StatsCliOptions& o) {
   return {c, [&o] { return runStats(o, std::cout, std::cerr); }};
 }
 
+// The operator's commands over gRPC: models list|activate|rollback, sessions, resume.
+struct OperatorArgs {
+  std::int64_t version = 0;
+  std::string reason = "cep CLI";
+  std::string robot;
+  bool force = false;
+};
+
+void addOperatorCommands(CLI::App& app, OperatorOptions& o, OperatorArgs& a, std::vector<Command>& commands) {
+  auto& version = a.version;
+  auto& reason = a.reason;
+  auto& robot = a.robot;
+  auto& force = a.force;
+  const auto common = [&o](CLI::App* c) {
+    c->add_option("--server", o.server, "cep-server's gRPC address")->capture_default_str();
+    c->add_option("--token-file", o.token_file, "Token file: 'default' = var/cep.token if it exists, 'none', or a path")
+        ->capture_default_str();
+    c->add_option("--token-name", o.token_name, "Which token of the file ('' = the first)");
+    c->add_option("--tls-ca", o.tls_ca, "CA certificate (PEM) of a TLS server");
+    c->add_option("--timeout", o.timeout_s, "Deadline of the call [s]")->capture_default_str()->check(CLI::PositiveNumber);
+  };
+  auto* models = app.add_subcommand("models", "The registry's models (over gRPC)");
+  models->require_subcommand(1);
+  auto* list = models->add_subcommand("list", "List the models");
+  common(list);
+  commands.push_back({list, [&o] { return runModelsList(o, std::cout); }});
+  auto* activate = models->add_subcommand("activate", "Activate a model (needs the operator token)");
+  common(activate);
+  activate->add_option("version", version, "Model version")->required()->check(CLI::PositiveNumber);
+  activate->add_option("--reason", reason, "Why, for the audit log")->capture_default_str();
+  activate->add_flag("--force", force, "Activate a model the quality gate holds");
+  commands.push_back({activate, [&o, &a] { return runModelsActivate(o, a.version, a.reason, a.force, std::cout); }});
+  auto* rollback = models->add_subcommand("rollback", "Re-activate the model active before (needs the operator token)");
+  common(rollback);
+  rollback->add_option("--reason", reason, "Why, for the audit log")->capture_default_str();
+  commands.push_back({rollback, [&o, &a] { return runModelsRollback(o, a.reason, std::cout); }});
+  auto* sessions = app.add_subcommand("sessions", "The live robot sessions of cep-server");
+  common(sessions);
+  commands.push_back({sessions, [&o] { return runSessions(o, std::cout); }});
+  auto* resume = app.add_subcommand("resume", "An operator's resume of a stopped robot (needs the operator token)");
+  common(resume);
+  resume->add_option("robot", robot, "The robot's id")->required();
+  resume->add_option("--reason", reason, "Why, for the server's log")->capture_default_str();
+  commands.push_back({resume, [&o, &a] { return runResume(o, a.robot, a.reason, std::cout); }});
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"cep — Contact Event Pipeline, offline tools for recordings and models"};
+  CLI::App app{"cep — Contact Event Pipeline: offline tools for recordings and models, and the operator's commands"};
   app.require_subcommand(1);
   FeaturesOptions features;
   ChangepointsOptions changepoints;
@@ -108,6 +155,9 @@ int main(int argc, char** argv) {
   commands.push_back({d, [&] { return runDemo(demo, std::cout); }});
   commands.push_back(addSeparability(app, separability));
   commands.push_back(addStats(app, stats));
+  OperatorOptions operator_options;
+  OperatorArgs operator_args;
+  addOperatorCommands(app, operator_options, operator_args, commands);
 
   CLI11_PARSE(app, argc, argv);
   try {

@@ -28,6 +28,8 @@ ALLOWED = {
     "trainer/src/service_messages.cpp": {"trainer", "registry", "core", "proto"},
     "trainer/cli": {"trainer", "registry", "analysis", "io", "core", "rpc"},
     "client": {"client", "analysis", "io", "core"},
+    # The operator's commands of `cep`: gRPC clients of cep-server.
+    "client/cli/operator.cpp": {"client", "core", "rpc", "proto"},
     # cep::robotd, the robot-side daemon: a robot behind cep::RobotInterface, its stream to
     # cep-server; no simulator (a real arm's adapter needs none). Its CLI adds the twin.
     "client/robotd": {"robotd", "rpc", "core", "proto"},
