@@ -11,6 +11,7 @@
 
 #include "cep/core/error.hpp"
 #include "cep/rpc/auth.hpp"
+#include "cep/rpc/status.hpp"
 #include "cep/rpc/tls.hpp"
 #include "cep/v1/monitor.grpc.pb.h"
 #include "cep/v1/registry.grpc.pb.h"
@@ -48,20 +49,12 @@ class Client {
   /// Throws Error naming the server, the call, the status code and the server's message.
   void check(const grpc::Status& s, const char* call) const {
     if (s.ok()) return;
-    throw Error("cep: " + std::string(call) + " on " + o_.server + ": " + codeName(s.error_code()) + ": " +
-                s.error_message());
+    throw Error("cep: " + std::string(call) + " on " + o_.server + ": " +
+                std::string(rpc::statusCodeName(s.error_code())) + ": " + s.error_message());
   }
   std::shared_ptr<grpc::Channel> channel() const { return channel_; }
 
  private:
-  static std::string codeName(grpc::StatusCode c) {
-    static constexpr const char* kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                             "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                             "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
-                                             "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
-    const int i = static_cast<int>(c);
-    return i >= 0 && i <= 16 ? kNames[i] : "UNKNOWN";
-  }
   const OperatorOptions& o_;
   std::shared_ptr<grpc::Channel> channel_;
   std::string token_;

@@ -3,10 +3,21 @@
 #include <spdlog/spdlog.h>
 
 #include <exception>
+#include <iterator>
+#include <string_view>
 
 #include "cep/registry/registry.hpp"
 
 namespace cep::rpc {
+
+std::string_view statusCodeName(grpc::StatusCode code) noexcept {
+  static constexpr std::string_view kNames[] = {
+      "OK",           "CANCELLED",  "UNKNOWN",      "INVALID_ARGUMENT", "DEADLINE_EXCEEDED", "NOT_FOUND",
+      "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION", "ABORTED",
+      "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
+  const auto i = static_cast<std::size_t>(code);
+  return i < std::size(kNames) ? kNames[i] : "UNKNOWN";
+}
 
 grpc::Status status(grpc::StatusCode code, const std::string& message) {
   return {code, message.rfind("cep: ", 0) == 0 ? message : "cep: " + message};

@@ -22,6 +22,15 @@ struct Case {
   StatusCode code;
 };
 
+TEST(Status, CodesAreNamedAsGrpcSpellsThem) {
+  EXPECT_EQ(rpc::statusCodeName(grpc::StatusCode::OK), "OK");
+  EXPECT_EQ(rpc::statusCodeName(grpc::StatusCode::NOT_FOUND), "NOT_FOUND");
+  EXPECT_EQ(rpc::statusCodeName(grpc::StatusCode::FAILED_PRECONDITION), "FAILED_PRECONDITION");
+  EXPECT_EQ(rpc::statusCodeName(grpc::StatusCode::UNAVAILABLE), "UNAVAILABLE");
+  EXPECT_EQ(rpc::statusCodeName(grpc::StatusCode::UNAUTHENTICATED), "UNAUTHENTICATED");
+  EXPECT_EQ(rpc::statusCodeName(static_cast<grpc::StatusCode>(99)), "UNKNOWN");
+}
+
 TEST(Status, EachErrorClassHasItsCode) {
   using registry::StorageError;
   const std::vector<Case> cases = {

@@ -10,6 +10,7 @@
 
 #include "cep/core/frame_layout.hpp"
 #include "cep/rpc/auth.hpp"
+#include "cep/rpc/status.hpp"
 #include "cep/v1/monitor.grpc.pb.h"
 
 namespace cep::robotd {
@@ -18,13 +19,8 @@ namespace {
 namespace pb = cep::v1;
 
 std::string describe(const std::string& server, const grpc::Status& s) {
-  static constexpr const char* kNames[] = {"OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED",
-                                           "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED",
-                                           "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED",
-                                           "INTERNAL", "UNAVAILABLE", "DATA_LOSS", "UNAUTHENTICATED"};
-  const int code = static_cast<int>(s.error_code());
-  const std::string name = code >= 0 && code <= 16 ? kNames[code] : std::to_string(code);
-  return "server " + server + ": " + name + (s.error_message().empty() ? "" : ": " + s.error_message());
+  return "server " + server + ": " + std::string(rpc::statusCodeName(s.error_code())) +
+         (s.error_message().empty() ? "" : ": " + s.error_message());
 }
 
 Reaction reactionOf(pb::ReactionKind k) noexcept {

@@ -26,6 +26,10 @@ class PermissionDeniedError : public Error {
   using Error::Error;
 };
 
+/// The name of a status code as gRPC spells it ("NOT_FOUND", "UNAVAILABLE", ...), for the
+/// messages clients print; "UNKNOWN" for a number gRPC does not define.
+std::string_view statusCodeName(grpc::StatusCode code) noexcept;
+
 /// A status with `message` prefixed "cep: " (unless it already is).
 grpc::Status status(grpc::StatusCode code, const std::string& message);
 
