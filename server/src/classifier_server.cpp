@@ -4,19 +4,18 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <httplib.h>
-#include <pthread.h>
 #include <spdlog/spdlog.h>
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
-#include <csignal>
 #include <cstdio>
 #include <iostream>
 #include <mutex>
 #include <thread>
 
 #include "cep/core/error.hpp"
+#include "cep/rpc/stop_signals.hpp"
 #include "cep/rpc/status.hpp"
 #include "cep/server/model_store.hpp"
 #include "cep/trainer/trainer_services.hpp"
@@ -284,14 +283,7 @@ void ClassifierServer::wait() {
 }
 
 int runServer(const ClassifierServer::Options& options) {
-  // Signals are taken synchronously by this thread (sigwait); every thread gRPC, HTTP and the
-  // model store start inherits the blocked mask.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  sigset_t previous;
-  pthread_sigmask(SIG_BLOCK, &signals, &previous);
+  const rpc::StopSignals stop;  // before the server: its threads inherit the blocked mask
   int code = 0;
   try {
     ClassifierServer server(options);
@@ -302,16 +294,12 @@ int runServer(const ClassifierServer::Options& options) {
     if (!server.httpAddress().empty()) {
       std::cout << "cep-server: metrics on http://" << server.httpAddress() << "/metrics" << std::endl;
     }
-    int signal_number = 0;
-    while (sigwait(&signals, &signal_number) != 0) {
-    }
-    spdlog::info("cep-server: {} received, shutting down", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    spdlog::info("cep-server: {} received, shutting down", stop.wait());
     server.shutdown();
   } catch (const std::exception& e) {
     spdlog::error("cep-server: {}", e.what());
     code = 1;
   }
-  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
   return code;
 }
 

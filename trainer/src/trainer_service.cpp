@@ -1,12 +1,10 @@
 #include "cep/trainer/trainer_service.hpp"
 
 #include <grpcpp/grpcpp.h>
-#include <pthread.h>
 #include <spdlog/spdlog.h>
 
 #include <chrono>
 #include <condition_variable>
-#include <csignal>
 #include <exception>
 #include <iostream>
 #include <mutex>
@@ -14,6 +12,7 @@
 #include <utility>
 
 #include "cep/core/error.hpp"
+#include "cep/rpc/stop_signals.hpp"
 #include "cep/rpc/auth.hpp"
 #include "cep/rpc/tls.hpp"
 #include "cep/trainer/trainer_services.hpp"
@@ -136,14 +135,7 @@ void TrainerServer::wait() {
 }
 
 int runServe(const TrainerServer::Options& options) {
-  // Signals are taken synchronously by this thread (sigwait); every thread gRPC and the worker
-  // start inherits the blocked mask, so no handler runs inside them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGINT);
-  sigaddset(&signals, SIGTERM);
-  sigset_t previous;
-  pthread_sigmask(SIG_BLOCK, &signals, &previous);
+  const rpc::StopSignals stop;  // before the server: its threads inherit the blocked mask
   int code = 0;
   try {
     TrainerServer server(options);
@@ -157,16 +149,12 @@ int runServe(const TrainerServer::Options& options) {
                  options.auth.token_file ? "tokens of " + options.auth.token_file->string()
                                          : std::string("no tokens: admin calls open"));
     std::cout << "cep-trainer: listening on " << server.address() << std::endl;
-    int signal_number = 0;
-    while (sigwait(&signals, &signal_number) != 0) {
-    }
-    spdlog::info("cep-trainer: {} received, shutting down", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    spdlog::info("cep-trainer: {} received, shutting down", stop.wait());
     server.shutdown();
   } catch (const std::exception& e) {
     spdlog::error("cep-trainer serve: {}", e.what());
     code = 1;
   }
-  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
   return code;
 }
 
