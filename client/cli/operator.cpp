@@ -34,41 +34,45 @@ class Client {
   explicit Client(const OperatorOptions& o) : o_(o) {
     rpc::ClientTlsOptions tls;
     tls.ca = o.tls_ca;
-    channel_ = grpc::CreateChannel(o.server, rpc::channelCredentials(tls));
+    const auto channel = grpc::CreateChannel(o.server, rpc::channelCredentials(tls));
+    registry_ = pb::Registry::NewStub(channel);
+    monitor_ = pb::Monitor::NewStub(channel);
     const std::filesystem::path path =
         o.token_file == "default" ? std::filesystem::path("var/cep.token") : std::filesystem::path(o.token_file);
     if (o.token_file != "none" && (o.token_file != "default" || std::filesystem::exists(path))) {
       token_ = rpc::readClientToken(path, o.token_name);
     }
   }
-  void prepare(grpc::ClientContext& ctx) const {
+  /// Makes one unary call `method` of `stub` with the deadline and the token; throws Error
+  /// naming the call, the server, the status code and the server's message when it fails.
+  template <class Stub, class Request, class Response>
+  void call(Stub& stub, grpc::Status (Stub::*method)(grpc::ClientContext*, const Request&, Response*),
+            const char* name, const Request& request, Response* response) const {
+    grpc::ClientContext ctx;
     ctx.set_deadline(std::chrono::system_clock::now() +
                      std::chrono::milliseconds(static_cast<long long>(o_.timeout_s * 1000.0)));
     if (!token_.empty()) rpc::addBearerToken(ctx, token_);
-  }
-  /// Throws Error naming the server, the call, the status code and the server's message.
-  void check(const grpc::Status& s, const char* call) const {
+    const grpc::Status s = (stub.*method)(&ctx, request, response);
     if (s.ok()) return;
-    throw Error("cep: " + std::string(call) + " on " + o_.server + ": " +
+    throw Error("cep: " + std::string(name) + " on " + o_.server + ": " +
                 std::string(rpc::statusCodeName(s.error_code())) + ": " + s.error_message());
   }
-  std::shared_ptr<grpc::Channel> channel() const { return channel_; }
+  pb::Registry::Stub& registry() { return *registry_; }
+  pb::Monitor::Stub& monitor() { return *monitor_; }
 
  private:
   const OperatorOptions& o_;
-  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<pb::Registry::Stub> registry_;
+  std::unique_ptr<pb::Monitor::Stub> monitor_;
   std::string token_;
 };
 
 }  // namespace
 
 int runModelsList(const OperatorOptions& o, std::ostream& out) {
-  const Client client(o);
-  auto stub = pb::Registry::NewStub(client.channel());
-  grpc::ClientContext ctx;
-  client.prepare(ctx);
+  Client client(o);
   pb::ListModelsResponse response;
-  client.check(stub->ListModels(&ctx, pb::ListModelsRequest{}, &response), "ListModels");
+  client.call(client.registry(), &pb::Registry::Stub::ListModels, "ListModels", pb::ListModelsRequest{}, &response);
   out << "version  status   method  created (UTC)         training recordings\n";
   for (const pb::Model& m : response.models()) {
     const std::time_t t = static_cast<std::time_t>(m.created_at_unix_ms() / 1000);
@@ -87,16 +91,13 @@ int runModelsList(const OperatorOptions& o, std::ostream& out) {
 
 int runModelsActivate(const OperatorOptions& o, std::int64_t version, const std::string& reason, bool force,
                       std::ostream& out) {
-  const Client client(o);
-  auto stub = pb::Registry::NewStub(client.channel());
-  grpc::ClientContext ctx;
-  client.prepare(ctx);
+  Client client(o);
   pb::ActivateModelRequest req;
   req.set_version(version);
   req.set_reason(reason);
   req.set_force(force);
   pb::ActivateModelResponse response;
-  client.check(stub->ActivateModel(&ctx, req, &response), "ActivateModel");
+  client.call(client.registry(), &pb::Registry::Stub::ActivateModel, "ActivateModel", req, &response);
   out << "model " << version << " is active";
   if (response.previous_version() > 0) out << " (was " << response.previous_version() << ")";
   out << '\n';
@@ -104,26 +105,21 @@ int runModelsActivate(const OperatorOptions& o, std::int64_t version, const std:
 }
 
 int runModelsRollback(const OperatorOptions& o, const std::string& reason, std::ostream& out) {
-  const Client client(o);
-  auto stub = pb::Registry::NewStub(client.channel());
-  grpc::ClientContext ctx;
-  client.prepare(ctx);
+  Client client(o);
   pb::RollbackRequest req;
   req.set_reason(reason);
   pb::RollbackResponse response;
-  client.check(stub->Rollback(&ctx, req, &response), "Rollback");
+  client.call(client.registry(), &pb::Registry::Stub::Rollback, "Rollback", req, &response);
   out << "rolled back from model " << response.previous_version() << " to model " << response.model().version()
       << '\n';
   return 0;
 }
 
 int runSessions(const OperatorOptions& o, std::ostream& out) {
-  const Client client(o);
-  auto stub = pb::Monitor::NewStub(client.channel());
-  grpc::ClientContext ctx;
-  client.prepare(ctx);
+  Client client(o);
   pb::ListSessionsResponse response;
-  client.check(stub->ListSessions(&ctx, pb::ListSessionsRequest{}, &response), "ListSessions");
+  client.call(client.monitor(), &pb::Monitor::Stub::ListSessions, "ListSessions", pb::ListSessionsRequest{},
+              &response);
   out << "session  robot  task  model  frames  rate [Hz]  policy  label  reaction\n";
   for (const pb::SessionInfo& s : response.sessions()) {
     char line[512];
@@ -141,15 +137,12 @@ int runSessions(const OperatorOptions& o, std::ostream& out) {
 }
 
 int runResume(const OperatorOptions& o, const std::string& robot, const std::string& reason, std::ostream& out) {
-  const Client client(o);
-  auto stub = pb::Monitor::NewStub(client.channel());
-  grpc::ClientContext ctx;
-  client.prepare(ctx);
+  Client client(o);
   pb::ResumeRequest req;
   req.set_robot_id(robot);
   req.set_reason(reason);
   pb::ResumeResponse response;
-  client.check(stub->Resume(&ctx, req, &response), "Resume");
+  client.call(client.monitor(), &pb::Monitor::Stub::Resume, "Resume", req, &response);
   out << "resumed " << robot << " (session " << response.session_id() << ") from "
       << enumName(pb::PolicyState_Name(response.before()), "POLICY_STATE_") << '\n';
   return 0;
