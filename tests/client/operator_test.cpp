@@ -63,17 +63,13 @@ TEST_F(OperatorCommands, SessionsListsALiveStreamAndResumeReachesIt) {
   publish(tbmArtifact(), true);
   startWithTokens();
   auto stub = this->stub();
-  grpc::ClientContext ctx;
-  auto stream = stub->Stream(&ctx);
-  pb::StreamRequest open;
-  *open.mutable_open() = openFor(task().free_air, "arm-1");
-  ASSERT_TRUE(stream->Write(open));
-  pb::StreamResponse response;
-  ASSERT_TRUE(stream->Read(&response) && response.has_opened());
+  LiveStream stream(*stub);
+  ASSERT_TRUE(stream.open(openFor(task().free_air, "arm-1")));
+  const std::string session = stream.response.opened().session_id();
 
   CliRun r = cep("sessions", false);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find(response.opened().session_id() + "  arm-1  -  1  0"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(session + "  arm-1  -  1  0"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("nominal"), std::string::npos) << r.out;
 
   r = cep("resume arm-1", false);
@@ -81,17 +77,14 @@ TEST_F(OperatorCommands, SessionsListsALiveStreamAndResumeReachesIt) {
   EXPECT_NE(r.err.find("UNAUTHENTICATED"), std::string::npos) << r.err;
   r = cep("resume arm-1 --reason 'hand on the button'", true);
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(r.out, "resumed arm-1 (session " + response.opened().session_id() + ") from nominal\n");
-  ASSERT_TRUE(stream->Read(&response));
-  EXPECT_TRUE(response.has_resumed()) << "the robot is told on its stream";
+  EXPECT_EQ(r.out, "resumed arm-1 (session " + session + ") from nominal\n");
+  ASSERT_TRUE(stream.stream->Read(&stream.response));
+  EXPECT_TRUE(stream.response.has_resumed()) << "the robot is told on its stream";
   r = cep("resume arm-9", true);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("NOT_FOUND: cep: resume: robot 'arm-9' has no live session"), std::string::npos) << r.err;
 
-  ctx.TryCancel();
-  while (stream->Read(&response)) {
-  }
-  stream->Finish();
+  EXPECT_TRUE(stream.finish().ok());
 }
 
 TEST_F(OperatorCommands, AnUnreachableServerIsNamed) {

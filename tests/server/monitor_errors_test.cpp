@@ -14,36 +14,6 @@
 namespace cep::test {
 namespace {
 
-/// One open stream, driven request by request.
-struct OpenStream {
-  explicit OpenStream(pb::Monitor::Stub& stub) : stream(stub.Stream(&context)) {
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
-  }
-  bool send(const pb::StreamRequest& r) { return stream->Write(r); }
-  bool open(const pb::OpenStream& o) {
-    pb::StreamRequest r;
-    *r.mutable_open() = o;
-    return send(r) && stream->Read(&response) && response.has_opened();
-  }
-  /// Sends frames, returns the verdicts of their response (empty when the stream ended).
-  std::vector<pb::Verdict> frames(const pb::StreamRequest& r) {
-    if (!send(r)) return {};
-    while (stream->Read(&response)) {
-      if (response.has_verdicts()) return {response.verdicts().verdicts().begin(), response.verdicts().verdicts().end()};
-    }
-    return {};
-  }
-  grpc::Status finish() {
-    stream->WritesDone();
-    while (stream->Read(&response)) {
-    }
-    return stream->Finish();
-  }
-  grpc::ClientContext context;
-  std::unique_ptr<grpc::ClientReaderWriter<pb::StreamRequest, pb::StreamResponse>> stream;
-  pb::StreamResponse response;
-};
-
 class MonitorErrors : public ServerFixture {
  protected:
   void SetUp() override {
@@ -61,7 +31,7 @@ class MonitorErrors : public ServerFixture {
   /// The status a stream ends with when `requests` are sent after nothing (no open).
   grpc::Status endOf(const std::vector<pb::StreamRequest>& requests) {
     auto s = stub();
-    OpenStream stream(*s);
+    LiveStream stream(*s);
     for (const auto& r : requests) {
       if (!stream.send(r)) break;
     }
@@ -96,7 +66,7 @@ TEST_F(MonitorErrors, FramesOrResumeBeforeOpenAndASecondOpenEndTheStream) {
 TEST_F(MonitorErrors, BadFramesGetAVerdictWithTheirErrorAndTheStreamGoesOn) {
   start();
   auto s = stub();
-  OpenStream stream(*s);
+  LiveStream stream(*s);
   const Recording& r = task().collision;
   ASSERT_TRUE(stream.open(openFor(r, "arm-1")));
   ASSERT_EQ(stream.frames(framesOf(r, 0, 10)).size(), 10U);
@@ -163,7 +133,7 @@ TEST_F(MonitorErrors, AnOpenTheServerCannotServeIsRefusedWithItsReason) {
   pb::OpenStream with_task = openFor(r, "arm-1", "synthetic");
   with_task.set_model_version(dbm);
   auto s = stub();
-  OpenStream ok(*s);
+  LiveStream ok(*s);
   EXPECT_TRUE(ok.open(with_task)) << "a pinned DBM model with the task's reference opens";
   EXPECT_EQ(ok.response.opened().model_version(), dbm);
   EXPECT_TRUE(ok.response.opened().pinned());
@@ -186,13 +156,13 @@ TEST_F(MonitorErrors, AnOversizedMessageOrBatchIsRefused) {
   const Recording& r = task().collision;
   auto s = stub();
   {
-    OpenStream stream(*s);
+    LiveStream stream(*s);
     ASSERT_TRUE(stream.open(openFor(r, "arm-1")));
     EXPECT_TRUE(stream.frames(framesOf(r, 0, 51)).empty());
     expectStatus(stream.finish(), grpc::StatusCode::INVALID_ARGUMENT, "a batch of 51 frames; at most 50");
   }
   {
-    OpenStream stream(*s);
+    LiveStream stream(*s);
     ASSERT_TRUE(stream.open(openFor(r, "arm-1")));
     pb::StreamRequest huge = framesOf(r, 0, 1);
     for (int i = 0; i < 20000; ++i) huge.mutable_frames()->mutable_frames(0)->add_values(1.0);
@@ -206,8 +176,8 @@ TEST_F(MonitorErrors, TheSessionLimitRefusesOneMoreAndFreesOnClose) {
   start([](auto& o) { o.max_sessions = 2; });
   const Recording& r = task().control;
   auto s = stub();
-  auto a = std::make_unique<OpenStream>(*s);
-  OpenStream b(*s);
+  auto a = std::make_unique<LiveStream>(*s);
+  LiveStream b(*s);
   ASSERT_TRUE(a->open(openFor(r, "arm-1")));
   ASSERT_TRUE(b.open(openFor(r, "arm-2")));
   expectStatus(openStatus(openFor(r, "arm-3")), grpc::StatusCode::RESOURCE_EXHAUSTED, "limit of 2 sessions");
@@ -231,7 +201,7 @@ TEST_F(MonitorErrors, AClientThatStopsReadingLosesOnlyItsOwnStream) {
   });
   const Recording& r = task().collision;
   auto s = stub();
-  OpenStream stuck(*s);
+  LiveStream stuck(*s);
   ASSERT_TRUE(stuck.open(openFor(r, "stuck")));
   std::thread writer([&] {
     // Frames go on (the recording loops, time and seq keep increasing); nobody reads.
@@ -272,7 +242,7 @@ TEST_F(MonitorErrors, AClientThatNeverReadsAgainIsEndedAndFreesItsSlot) {
   });
   const Recording& r = task().collision;
   auto s = stub();
-  auto stuck = std::make_unique<OpenStream>(*s);
+  auto stuck = std::make_unique<LiveStream>(*s);
   ASSERT_TRUE(stuck->open(openFor(r, "stuck")));
   std::thread writer([&] {
     const std::size_t n = r.frames.size();

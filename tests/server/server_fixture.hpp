@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <grpcpp/grpcpp.h>
 
+#include <chrono>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -39,6 +40,39 @@ struct StreamResult {
   bool closed = false;                           ///< the server answered `close`
   std::vector<std::size_t> resumed_before;       ///< with resume_after_stop: frame indexes a resume preceded
   grpc::Status status;
+};
+
+/// One Monitor.Stream call driven by hand (open, frames, finish), for tests that keep a
+/// stream open while they do something else. Its deadline is 60 s.
+struct LiveStream {
+  explicit LiveStream(pb::Monitor::Stub& stub) : stream(stub.Stream(&context)) {
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  }
+  bool send(const pb::StreamRequest& r) { return stream->Write(r); }
+  /// Sends `open`; true when `opened` came back (it is in `response`).
+  bool open(const pb::OpenStream& o) {
+    pb::StreamRequest r;
+    *r.mutable_open() = o;
+    return send(r) && stream->Read(&response) && response.has_opened();
+  }
+  /// Sends frames, returns the verdicts of their response (empty when the stream ended).
+  std::vector<pb::Verdict> frames(const pb::StreamRequest& r) {
+    if (!send(r)) return {};
+    while (stream->Read(&response)) {
+      if (response.has_verdicts()) return {response.verdicts().verdicts().begin(), response.verdicts().verdicts().end()};
+    }
+    return {};
+  }
+  /// Half-closes, reads what is left, returns the status.
+  grpc::Status finish() {
+    stream->WritesDone();
+    while (stream->Read(&response)) {
+    }
+    return stream->Finish();
+  }
+  grpc::ClientContext context;
+  std::unique_ptr<grpc::ClientReaderWriter<pb::StreamRequest, pb::StreamResponse>> stream;
+  pb::StreamResponse response;
 };
 
 /// The open request for streaming `r` (all its channels, in canonical order).
